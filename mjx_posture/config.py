@@ -1,0 +1,461 @@
+"""Typed, validated configuration: frozen dataclasses, YAML files and ``--set`` overrides.
+
+Every field has a docstring-style comment; unknown keys, wrong types and impossible
+values raise :class:`ConfigError` naming the field and what is allowed, before anything
+is compiled. Configs are never mutated after loading: derived sizes come from functions.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import types
+import typing
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Literal, Mapping, Sequence
+
+import yaml
+
+
+class ConfigError(ValueError):
+    """A configuration value is missing, unknown, mistyped or out of range."""
+
+
+# ------------------------------------------------------------------- distributions
+@dataclass(frozen=True)
+class Dist:
+    """A scalar sampled per environment at reset.
+
+    YAML forms: a number (fixed), ``{uniform: [lo, hi]}``, ``{normal: [mean, std]}``
+    with optional ``clip: [lo, hi]``, or ``{choice: [v1, v2, ...]}``.
+    """
+
+    kind: Literal["fixed", "uniform", "normal", "choice"] = "fixed"
+    a: float = 0.0  # fixed value, uniform low, or normal mean
+    b: float = 0.0  # uniform high, or normal std
+    clip: tuple | None = None  # optional (lo, hi) applied after sampling
+    values: tuple = ()  # choice values
+
+    def support(self) -> tuple[float, float]:
+        """Smallest interval holding every value this distribution can produce."""
+        if self.kind == "fixed":
+            lo = hi = self.a
+        elif self.kind == "uniform":
+            lo, hi = self.a, self.b
+        elif self.kind == "choice":
+            lo, hi = min(self.values), max(self.values)
+        else:
+            lo, hi = -math.inf, math.inf
+        if self.clip is not None:
+            lo, hi = max(lo, self.clip[0]), min(hi, self.clip[1])
+        return lo, hi
+
+    def to_yaml(self):
+        if self.kind == "fixed":
+            return self.a
+        if self.kind == "choice":
+            return {"choice": list(self.values)}
+        out = {self.kind: [self.a, self.b]}
+        if self.clip is not None:
+            out["clip"] = list(self.clip)
+        return out
+
+
+def fixed(v: float) -> Dist:
+    return Dist("fixed", float(v))
+
+
+def uniform(lo: float, hi: float) -> Dist:
+    return Dist("uniform", float(lo), float(hi))
+
+
+def normal(mean: float, std: float, clip=None) -> Dist:
+    return Dist("normal", float(mean), float(std), None if clip is None else tuple(clip))
+
+
+def _parse_dist(value, where: str) -> Dist:
+    if isinstance(value, Dist):
+        return value
+    if isinstance(value, bool):
+        raise ConfigError(f"{where}: expected a number or a distribution, got {value!r}")
+    if isinstance(value, (int, float)):
+        return fixed(value)
+    if isinstance(value, Mapping):
+        keys = set(value)
+        kinds = keys & {"uniform", "normal", "choice", "fixed"}
+        extra = keys - {"uniform", "normal", "choice", "fixed", "clip"}
+        if len(kinds) != 1 or extra:
+            raise ConfigError(
+                f"{where}: a distribution is one of {{uniform: [lo, hi]}}, "
+                f"{{normal: [mean, std], clip: [lo, hi]}}, {{choice: [...]}} or a number; "
+                f"got keys {sorted(keys)}")
+        kind = kinds.pop()
+        arg = value[kind]
+        clip = value.get("clip")
+        if clip is not None:
+            clip = _pair(clip, f"{where}.clip")
+            if clip[0] > clip[1]:
+                raise ConfigError(f"{where}.clip: low {clip[0]} > high {clip[1]}")
+        if kind == "fixed":
+            return Dist("fixed", _num(arg, where), clip=clip)
+        if kind == "choice":
+            if not isinstance(arg, Sequence) or isinstance(arg, str) or not arg:
+                raise ConfigError(f"{where}.choice: expected a non-empty list of numbers")
+            return Dist("choice", clip=clip, values=tuple(_num(v, where) for v in arg))
+        lo, hi = _pair(arg, f"{where}.{kind}")
+        if kind == "uniform" and lo > hi:
+            raise ConfigError(f"{where}.uniform: low {lo} > high {hi}")
+        if kind == "normal" and hi < 0:
+            raise ConfigError(f"{where}.normal: std must be >= 0, got {hi}")
+        return Dist(kind, lo, hi, clip)
+    raise ConfigError(f"{where}: expected a number or a distribution, got {value!r}")
+
+
+def _num(v, where) -> float:
+    if isinstance(v, bool) or not isinstance(v, (int, float)):
+        raise ConfigError(f"{where}: expected a number, got {v!r}")
+    return float(v)
+
+
+def _pair(v, where) -> tuple[float, float]:
+    if not isinstance(v, Sequence) or isinstance(v, str) or len(v) != 2:
+        raise ConfigError(f"{where}: expected [low, high], got {v!r}")
+    return _num(v[0], where), _num(v[1], where)
+
+
+# -------------------------------------------------------------------- environment
+@dataclass(frozen=True)
+class RewardConfig:
+    """The paper's standing reward, eqs. (1)-(4); every eq.-(2) term is a penalty.
+
+    Penalty = w_act |m|^2 + w_height (H - h0)^2 + w_foot (1 - W_L / foot_share)^2
+              + w_foot (1 - W_R / foot_share)^2 + w_contact (1 - R_GRF);
+    Reward = grf_bonus R_GRF - Penalty / normaliser.
+    """
+
+    h0: float = 0.94  # reference pelvis height (m): the default pose
+    foot_share: float = 0.65  # each foot's vertical GRF target, fraction of body weight
+    w_act: float = 1.0
+    w_height: float = 16.0
+    w_foot: float = 64.0
+    w_contact: float = 128.0
+    grf_bonus: float = 2.0
+    normaliser: float = 273.0  # 1 + 16 + 64 + 64 + 128
+    contact_threshold: float = 1.0  # N: a foot "touches" when its vertical GRF exceeds this
+
+
+@dataclass(frozen=True)
+class EnvConfig:
+    """Drop-test standing environment."""
+
+    control_dt: float = 0.01  # s per env step (the paper's, osim-rl's)
+    substeps: int = 10  # physics steps per env step (timestep = control_dt / substeps)
+    tendon: Literal["elastic", "rigid"] = "elastic"  # elastic = OpenSim's Thelen model
+    # hunt_crossley: OpenSim's contact law on the six spheres (exact, explicit, no
+    # constraint solver); mujoco: MuJoCo soft contacts calibrated to it (the MJCF pairs).
+    contact: Literal["hunt_crossley", "mujoco"] = "hunt_crossley"
+    solver_iterations: int = 4  # MuJoCo Newton iterations per physics step
+    ls_iterations: int = 6  # MuJoCo line-search iterations
+    time_limit: float = 10.0  # s; the episode is truncated (not terminated) there
+    termination_height: float = 0.6  # m; pelvis below this ends the episode (a fall)
+    drop_height: Dist = uniform(0.0, 0.04)  # m above the default pelvis height 0.94
+    incline_forward_deg: Dist = fixed(0.0)  # floor pitch; + raises the toes
+    incline_lateral_deg: Dist = fixed(0.0)  # floor roll; + raises the left side
+    incline_offset: bool = True  # add the paper's sin(theta)/2 per axis to the drop height
+    obs_noise: Dist = fixed(0.0)  # Gaussian sigma added to every observation value
+    act_noise: Dist = fixed(0.0)  # Gaussian sigma added to excitations before clipping
+    reward: RewardConfig = RewardConfig()
+
+
+# ------------------------------------------------------------------ learning parts
+@dataclass(frozen=True)
+class NetworkConfig:
+    """Modular actor (observers, sub-policies, coordinator, PTanh) and critic sizes."""
+
+    observer_sizes: tuple = (64, 64, 64)  # per observation group, tanh
+    num_policies: int = 8  # K sub-policies
+    policy_hidden: int = 256
+    coordinator_hidden: int = 256
+    per_muscle_coordination: bool = False  # softmax over K for each muscle (K x 22)
+    ptanh_k_min: float = 0.25  # PTanh slope floor: k = sigmoid(.) + k_min
+    critic_sizes: tuple = (256, 256, 256)
+
+
+@dataclass(frozen=True)
+class DDPGConfig:
+    """DDPG hyper-parameters (paper defaults)."""
+
+    actor_lr: float = 1e-4
+    critic_lr: float = 1e-4
+    adam_b1: float = 0.9
+    adam_b2: float = 0.999
+    gamma: float = 0.99
+    tau: float = 5e-3  # soft target update
+    batch_size: int = 64
+    buffer_size: int = 1_000_000
+    warmup_steps: int = 1000  # env steps (all envs together) of random actions first
+    updates_per_step: int = 1  # gradient updates per env step of the whole batch
+    noise: Literal["gaussian", "ou"] = "gaussian"
+    noise_sigma: float = 0.1
+    ou_theta: float = 0.15
+    max_grad_norm: float = 0.0  # 0: no clipping
+
+
+@dataclass(frozen=True)
+class StageConfig:
+    """One training stage: which sub-networks learn, for how long."""
+
+    name: str = "stage"
+    episodes: int = 3000  # episodes finished (all envs together) before the stage ends
+    train: tuple = ("observers", "policies", "coordinator", "ptanh", "critic")
+    cycle_policies: bool = False  # only one sub-policy trainable at a time, cycling
+    cycle_every: int = 5000  # gradient updates per active sub-policy when cycling
+    selection: Literal["stage1", "reward"] = "stage1"  # checkpoint rules (see train.py)
+
+
+@dataclass(frozen=True)
+class TrainConfig:
+    """The whole training job."""
+
+    name: str = "run"
+    seed: int = 107  # the paper's train seed
+    num_seeds: int = 1  # independent agents trained in one program (vmap)
+    num_envs: int = 16
+    chunk_steps: int = 100  # env steps per compiled chunk (host syncs between chunks)
+    max_env_steps: int = 0  # 0: unlimited (stages decide); else a hard cap per seed
+    eval_seeds: tuple = (10638, 12190, 12944, 13734, 14798)  # the paper's test seeds
+    env: EnvConfig = EnvConfig()
+    network: NetworkConfig = NetworkConfig()
+    ddpg: DDPGConfig = DDPGConfig()
+    stages: tuple = (StageConfig(),)
+    matmul_precision: Literal["default", "high", "highest"] = "highest"
+
+
+# ------------------------------------------------------------------ (de)serialising
+def _type_name(tp) -> str:
+    return getattr(tp, "__name__", str(tp))
+
+
+def _coerce(value, tp, where: str):
+    """Check and convert ``value`` to the annotated type ``tp``."""
+    origin = typing.get_origin(tp)
+    if tp is Dist:
+        return _parse_dist(value, where)
+    if dataclasses.is_dataclass(tp):
+        if isinstance(value, tp):
+            return value
+        if not isinstance(value, Mapping):
+            raise ConfigError(f"{where}: expected a mapping of {_type_name(tp)} fields, got {value!r}")
+        return from_dict(tp, value, where)
+    if origin is Literal:
+        allowed = typing.get_args(tp)
+        if value not in allowed:
+            raise ConfigError(f"{where}: {value!r} is not one of {list(allowed)}")
+        return value
+    if origin in (types.UnionType, typing.Union):
+        args = typing.get_args(tp)
+        if value is None and type(None) in args:
+            return None
+        for a in args:
+            if a is type(None):
+                continue
+            try:
+                return _coerce(value, a, where)
+            except ConfigError:
+                pass
+        raise ConfigError(f"{where}: {value!r} does not fit {tp}")
+    if tp is bool:
+        if not isinstance(value, bool):
+            raise ConfigError(f"{where}: expected true/false, got {value!r}")
+        return value
+    if tp is int:
+        if isinstance(value, bool) or not isinstance(value, int):
+            if isinstance(value, float) and value.is_integer():
+                return int(value)
+            raise ConfigError(f"{where}: expected an integer, got {value!r}")
+        return value
+    if tp is float:
+        return _num(value, where)
+    if tp is str:
+        if not isinstance(value, str):
+            raise ConfigError(f"{where}: expected a string, got {value!r}")
+        return value
+    if tp is tuple or origin is tuple:
+        if isinstance(value, (str, bytes)) or not isinstance(value, Sequence):
+            raise ConfigError(f"{where}: expected a list, got {value!r}")
+        return tuple(value)
+    return value
+
+
+def _hints(cls):
+    return typing.get_type_hints(cls)
+
+
+def from_dict(cls, data: Mapping[str, Any], where: str = ""):
+    """Build dataclass ``cls`` from a mapping; unknown keys are errors."""
+    hints = _hints(cls)
+    names = [f.name for f in dataclasses.fields(cls)]
+    unknown = sorted(set(data) - set(names))
+    if unknown:
+        raise ConfigError(f"{where or cls.__name__}: unknown key(s) {unknown}; allowed: {names}")
+    kwargs = {}
+    for name in names:
+        if name not in data:
+            continue
+        sub = f"{where}.{name}" if where else name
+        if cls is TrainConfig and name == "stages":
+            seq = data[name]
+            if not isinstance(seq, Sequence) or isinstance(seq, str) or not seq:
+                raise ConfigError(f"{sub}: expected a non-empty list of stages")
+            kwargs[name] = tuple(_coerce(s, StageConfig, f"{sub}[{i}]") for i, s in enumerate(seq))
+        else:
+            kwargs[name] = _coerce(data[name], hints[name], sub)
+    obj = cls(**kwargs)
+    validate(obj, where)
+    return obj
+
+
+def to_dict(obj) -> Any:
+    """Plain-YAML view of a config (round-trips through :func:`from_dict`)."""
+    if isinstance(obj, Dist):
+        return obj.to_yaml()
+    if dataclasses.is_dataclass(obj):
+        return {f.name: to_dict(getattr(obj, f.name)) for f in dataclasses.fields(obj)}
+    if isinstance(obj, tuple):
+        return [to_dict(v) for v in obj]
+    return obj
+
+
+# ----------------------------------------------------------------------- validation
+def _check(cond: bool, where: str, msg: str):
+    if not cond:
+        raise ConfigError(f"{where}: {msg}")
+
+
+def _within(d: Dist, lo: float, hi: float, where: str, unit: str):
+    s_lo, s_hi = d.support()
+    _check(lo <= s_lo and s_hi <= hi, where,
+           f"values must lie in [{lo}, {hi}] {unit}; {d.to_yaml()!r} reaches [{s_lo}, {s_hi}]"
+           + (" (add clip: [lo, hi] to bound a normal)" if d.kind == "normal" and d.clip is None else ""))
+
+
+def validate(obj, where: str = "") -> None:
+    """Range checks per config type (called by :func:`from_dict` and :func:`replace`)."""
+    p = (where + ".") if where else ""
+    if isinstance(obj, EnvConfig):
+        _check(obj.control_dt > 0, p + "control_dt", f"must be > 0, got {obj.control_dt}")
+        _check(obj.substeps >= 1, p + "substeps", f"must be >= 1, got {obj.substeps}")
+        _check(obj.solver_iterations >= 1, p + "solver_iterations", "must be >= 1")
+        _check(obj.ls_iterations >= 1, p + "ls_iterations", "must be >= 1")
+        _check(obj.time_limit > 0, p + "time_limit", f"must be > 0 s, got {obj.time_limit}")
+        _check(0.0 < obj.termination_height < 2.0, p + "termination_height", "must be in (0, 2) m")
+        _within(obj.drop_height, 0.0, 0.5, p + "drop_height", "m")
+        _within(obj.incline_forward_deg, -30.0, 30.0, p + "incline_forward_deg", "deg")
+        _within(obj.incline_lateral_deg, -30.0, 30.0, p + "incline_lateral_deg", "deg")
+        _within(obj.obs_noise, 0.0, 1.0, p + "obs_noise", "(sigma)")
+        _within(obj.act_noise, 0.0, 1.0, p + "act_noise", "(sigma)")
+    elif isinstance(obj, RewardConfig):
+        _check(obj.foot_share > 0, p + "foot_share", "must be > 0")
+        _check(obj.normaliser > 0, p + "normaliser", "must be > 0")
+    elif isinstance(obj, NetworkConfig):
+        _check(len(obj.observer_sizes) >= 1 and all(int(s) >= 1 for s in obj.observer_sizes),
+               p + "observer_sizes", "must be a non-empty list of positive ints")
+        _check(obj.num_policies >= 1, p + "num_policies", "must be >= 1")
+        _check(obj.policy_hidden >= 1 and obj.coordinator_hidden >= 1, p + "policy_hidden",
+               "hidden sizes must be >= 1")
+        _check(0.0 <= obj.ptanh_k_min, p + "ptanh_k_min", "must be >= 0")
+        _check(len(obj.critic_sizes) >= 1 and all(int(s) >= 1 for s in obj.critic_sizes),
+               p + "critic_sizes", "must be a non-empty list of positive ints")
+    elif isinstance(obj, DDPGConfig):
+        for name in ("actor_lr", "critic_lr"):
+            _check(getattr(obj, name) > 0, p + name, "must be > 0")
+        _check(0 <= obj.gamma < 1, p + "gamma", f"must be in [0, 1), got {obj.gamma}")
+        _check(0 < obj.tau <= 1, p + "tau", f"must be in (0, 1], got {obj.tau}")
+        _check(obj.batch_size >= 1, p + "batch_size", "must be >= 1")
+        _check(obj.buffer_size >= obj.batch_size, p + "buffer_size", "must be >= batch_size")
+        _check(obj.warmup_steps >= 0, p + "warmup_steps", "must be >= 0")
+        _check(obj.updates_per_step >= 1, p + "updates_per_step", "must be >= 1")
+        _check(obj.noise_sigma >= 0, p + "noise_sigma", "must be >= 0")
+        _check(obj.max_grad_norm >= 0, p + "max_grad_norm", "must be >= 0")
+    elif isinstance(obj, StageConfig):
+        allowed = {"observers", "policies", "coordinator", "ptanh", "critic"}
+        bad = sorted(set(obj.train) - allowed)
+        _check(not bad, p + "train", f"unknown part(s) {bad}; allowed: {sorted(allowed)}")
+        _check(obj.episodes >= 1, p + "episodes", "must be >= 1")
+        _check(obj.cycle_every >= 1, p + "cycle_every", "must be >= 1")
+        _check(not obj.cycle_policies or "policies" in obj.train, p + "cycle_policies",
+               "cycling needs 'policies' in train")
+    elif isinstance(obj, TrainConfig):
+        _check(obj.num_seeds >= 1, p + "num_seeds", "must be >= 1")
+        _check(obj.num_envs >= 1, p + "num_envs", "must be >= 1")
+        _check(obj.chunk_steps >= 1, p + "chunk_steps", "must be >= 1")
+        _check(obj.max_env_steps >= 0, p + "max_env_steps", "must be >= 0")
+        names = [s.name for s in obj.stages]
+        _check(len(set(names)) == len(names), p + "stages", f"stage names must be unique: {names}")
+
+
+def replace(obj, **changes):
+    """``dataclasses.replace`` with type coercion and validation of the result."""
+    hints = _hints(type(obj))
+    names = [f.name for f in dataclasses.fields(obj)]
+    unknown = sorted(set(changes) - set(names))
+    if unknown:
+        raise ConfigError(f"{type(obj).__name__}: unknown key(s) {unknown}; allowed: {names}")
+    coerced = {k: _coerce(v, hints[k], k) for k, v in changes.items()}
+    new = dataclasses.replace(obj, **coerced)
+    validate(new)
+    return new
+
+
+def apply_overrides(cfg, overrides: Sequence[str]):
+    """Apply ``key.sub=value`` strings (values parsed as YAML) to a config."""
+    data = to_dict(cfg)
+    for item in overrides:
+        if "=" not in item:
+            raise ConfigError(f"--set {item!r}: expected key=value (e.g. ddpg.batch_size=256)")
+        key, raw = item.split("=", 1)
+        value = yaml.safe_load(raw)
+        node = data
+        parts = key.strip().split(".")
+        for i, part in enumerate(parts[:-1]):
+            if isinstance(node, list):
+                try:
+                    node = node[int(part)]
+                    continue
+                except (ValueError, IndexError):
+                    raise ConfigError(f"--set {key}: {'.'.join(parts[:i + 1])} is a list; "
+                                      f"use an index 0..{len(node) - 1}") from None
+            if not isinstance(node, dict) or part not in node:
+                allowed = sorted(node) if isinstance(node, dict) else []
+                raise ConfigError(f"--set {key}: unknown key {'.'.join(parts[:i + 1])!r}; "
+                                  f"allowed: {allowed}")
+            node = node[part]
+        last = parts[-1]
+        if isinstance(node, list):
+            try:
+                node[int(last)] = value
+            except (ValueError, IndexError):
+                raise ConfigError(f"--set {key}: use an index 0..{len(node) - 1}") from None
+        else:
+            if not isinstance(node, dict) or last not in node:
+                allowed = sorted(node) if isinstance(node, dict) else []
+                raise ConfigError(f"--set {key}: unknown key {key!r}; allowed here: {allowed}")
+            node[last] = value
+    return from_dict(type(cfg), data)
+
+
+def load(path: str | Path, overrides: Sequence[str] = ()) -> TrainConfig:
+    """Load a TrainConfig from YAML (missing keys take defaults), then overrides."""
+    path = Path(path)
+    if not path.is_file():
+        raise ConfigError(f"config file {str(path)!r} does not exist")
+    data = yaml.safe_load(path.read_text()) or {}
+    if not isinstance(data, Mapping):
+        raise ConfigError(f"{path}: the top level must be a mapping of TrainConfig fields")
+    cfg = from_dict(TrainConfig, data)
+    return apply_overrides(cfg, overrides) if overrides else cfg
+
+
+def dump(cfg, path: str | Path) -> None:
+    Path(path).write_text(yaml.safe_dump(to_dict(cfg), sort_keys=False))

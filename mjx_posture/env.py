@@ -1,0 +1,357 @@
+"""The drop-test standing environment (the paper's task) on MJX.
+
+``make_env(**overrides)`` builds a :class:`PostureEnv`; ``reset(key)`` and
+``step(state, action)`` are pure, ``jit``- and ``vmap``-able functions of
+:class:`EnvState` pytrees. One env step is ``control_dt`` (0.01 s) of simulation made of
+``substeps`` physics steps with the excitations held constant, as in osim-rl.
+
+Observation (169 values, :data:`OBS_GROUPS`), OpenSim frame (X forward, Y up, Z right):
+
+* ``body_pos`` 42: origin of the 14 bodies of the OpenSim 3 BodySet (ground, then
+  pelvis, femur_r ... toes_l, torso, head) in ground;
+* ``body_rot`` 42: their body-fixed XYZ Euler angles in ground;
+* ``joint_pos`` / ``joint_vel`` / ``joint_acc`` 21 each: 7 joints x 3 coordinates
+  (ground_pelvis: tilt, list, rotation; hips: flexion, adduction, 0; knees and ankles:
+  angle, 0, 0); accelerations are those of the last physics step (0 after a reset);
+* ``activation`` 22: muscle activations, OpenSim muscle order.
+
+Perception noise (Gaussian, per-env sigma) is added to the whole observation; actuation
+noise to the excitations before they are clipped to [0, 1].
+
+Reward: the paper's eqs. (1)-(4), see :class:`mjx_posture.config.RewardConfig`.
+Termination: pelvis height below 0.6 m. Truncation: the time limit.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from typing import Any, Callable
+
+import jax
+import jax.numpy as jnp
+import mujoco
+import numpy as np
+from flax import struct
+from mujoco import mjx
+
+from mjx_posture import config as cfgmod
+from mjx_posture import contact as hc
+from mjx_posture import model as modelmod
+from mjx_posture import muscle as mus
+from mjx_posture import physics
+from mjx_posture.config import Dist, EnvConfig
+from mjx_posture.model_facts import GRAVITY
+
+OBS_GROUP_SIZES = (("body_pos", 42), ("body_rot", 42), ("joint_pos", 21), ("joint_vel", 21),
+                   ("joint_acc", 21), ("activation", 22))
+
+
+def _slices(sizes):
+    out, start = {}, 0
+    for name, n in sizes:
+        out[name] = slice(start, start + n)
+        start += n
+    return out
+
+
+OBS_GROUPS: dict[str, slice] = _slices(OBS_GROUP_SIZES)
+OBS_SIZE = 169
+ACTION_SIZE = 22
+# MuJoCo (x fwd, y left, z up) -> OpenSim (x fwd, y up, z right): v_os = T.T @ v_mj.
+_T = np.array([[1.0, 0.0, 0.0], [0.0, 0.0, -1.0], [0.0, 1.0, 0.0]])
+
+
+@struct.dataclass
+class Scenario:
+    """Per-env test conditions, sampled at reset (angles in radians)."""
+
+    drop_height: jax.Array  # m above the default pelvis height
+    incline_forward: jax.Array
+    incline_lateral: jax.Array
+    obs_sigma: jax.Array
+    act_sigma: jax.Array
+
+
+@struct.dataclass
+class EnvState:
+    data: mjx.Data
+    muscle: physics.MuscleState
+    scenario: Scenario
+    obs: jax.Array  # (169,)
+    reward: jax.Array  # ()
+    done: jax.Array  # () 1.0 when the episode ended at this step (fall or time limit)
+    metrics: dict = struct.field(default_factory=dict)
+    info: dict = struct.field(default_factory=dict)
+
+
+def sample_dist(d: Dist, key) -> jax.Array:
+    """Sample a :class:`~mjx_posture.config.Dist` (static) with a JAX key."""
+    if d.kind == "fixed":
+        x = jnp.asarray(d.a, jnp.float32)
+    elif d.kind == "uniform":
+        x = jax.random.uniform(key, (), jnp.float32, d.a, d.b)
+    elif d.kind == "normal":
+        x = d.a + d.b * jax.random.normal(key, (), jnp.float32)
+    else:
+        x = jax.random.choice(key, jnp.asarray(d.values, jnp.float32))
+    if d.clip is not None:
+        x = jnp.clip(x, d.clip[0], d.clip[1])
+    return x
+
+
+def floor_quat(forward, lateral):
+    """Quaternion of the floor plane: pitch by -forward about Y (toes up), then roll."""
+    qy = jnp.stack([jnp.cos(-forward / 2), 0.0 * forward, jnp.sin(-forward / 2), 0.0 * forward])
+    qx = jnp.stack([jnp.cos(lateral / 2), jnp.sin(lateral / 2), 0.0 * lateral, 0.0 * lateral])
+    w1, x1, y1, z1 = qx
+    w2, x2, y2, z2 = qy
+    return jnp.stack([w1 * w2 - x1 * x2 - y1 * y2 - z1 * z2, w1 * x2 + x1 * w2 + y1 * z2 - z1 * y2,
+                      w1 * y2 - x1 * z2 + y1 * w2 + z1 * x2, w1 * z2 + x1 * y2 - y1 * x2 + z1 * w2])
+
+
+def euler_xyz(R):
+    """Body-fixed XYZ Euler angles of rotation matrices (..., 3, 3): R = Rx Ry Rz."""
+    b = jnp.arcsin(jnp.clip(R[..., 0, 2], -1.0, 1.0))
+    a = jnp.arctan2(-R[..., 1, 2], R[..., 2, 2])
+    c = jnp.arctan2(-R[..., 0, 1], R[..., 0, 0])
+    return jnp.stack([a, b, c], axis=-1)
+
+
+class PostureEnv:
+    """Batched-friendly standing environment; see the module docstring."""
+
+    observation_size = OBS_SIZE
+    action_size = ACTION_SIZE
+
+    def __init__(self, config: EnvConfig = EnvConfig(), auto_reset: bool = False):
+        cfgmod.validate(config)
+        self.config = config
+        self.auto_reset = auto_reset
+        self.mj_model, self.mjx_model, self.info = modelmod.load(
+            config.substeps, config.control_dt, config.solver_iterations, config.ls_iterations,
+            config.contact == "mujoco")
+        self.spheres = hc.spheres(self.mj_model) if config.contact == "hunt_crossley" else None
+        self.params = mus.default_params()
+        self.dt = config.control_dt
+        self.max_steps = int(round(config.time_limit / config.control_dt))
+        self.body_weight = self.info.total_mass * GRAVITY
+        self._template = self._make_template()
+        # Jitted entry points: results are always committed device arrays, so a state
+        # from ``reset`` and one from ``step`` hit the same compiled ``step``. Inside an
+        # outer jit/vmap these inline.
+        self.reset = jax.jit(self._reset)
+        self.reset_with = jax.jit(self._reset_with)
+        self.step = jax.jit(self._step)
+
+    # ----------------------------------------------------------------- observation
+    def _body_obs(self, xpos, xmat):
+        ids = self.info.obs_body_ids
+        T = jnp.asarray(_T, jnp.float32)
+        pos = jnp.asarray(xpos)[ids] @ T  # (13, 3) rows: T.T @ v
+        rot = jnp.einsum("ji,bjk,kl->bil", T, jnp.asarray(xmat)[ids].reshape(-1, 3, 3), T)
+        ground = jnp.zeros((1, 3), jnp.float32)
+        return (jnp.concatenate([ground, pos]).reshape(-1),
+                jnp.concatenate([ground, euler_xyz(rot)]).reshape(-1))
+
+    def _joint_obs(self, v):
+        dofs = self.info.obs_joint_dofs
+        padded = jnp.concatenate([jnp.asarray(v, jnp.float32), jnp.zeros((1,), jnp.float32)])
+        return padded[jnp.where(dofs < 0, v.shape[0], dofs)].reshape(-1)
+
+    def observe(self, d: mjx.Data, qacc, activation):
+        """Noise-free 169-vector from kinematics-consistent data ``d``."""
+        pos, rot = self._body_obs(d.xpos, d.xmat)
+        return jnp.concatenate([pos, rot, self._joint_obs(d.qpos), self._joint_obs(d.qvel),
+                                self._joint_obs(qacc), activation]).astype(jnp.float32)
+
+    # ----------------------------------------------------------------------- reset
+    def _make_template(self):
+        """Everything of a reset that does not depend on the scenario (computed once)."""
+        m = self.mj_model
+        d = mujoco.MjData(m)
+        d.qpos[:] = self.info.qpos0
+        mujoco.mj_kinematics(m, d)
+        mujoco.mj_comPos(m, d)
+        mujoco.mj_tendon(m, d)
+        a0 = jnp.full((ACTION_SIZE,), 0.05, jnp.float32)  # OpenSim's default activation
+        if self.config.tendon == "elastic":
+            fibre = mus.equilibrium_fibre_length(jnp.asarray(d.ten_length, jnp.float32), a0,
+                                                 self.params)
+        else:
+            fibre = mus.fibre_from_mtu_rigid(jnp.asarray(d.ten_length, jnp.float32), self.params)
+        zeros = jnp.zeros(m.nv, jnp.float32)
+        obs = self.observe(d, zeros, a0)
+        data = mjx.make_data(self.mjx_model).replace(qpos=jnp.asarray(self.info.qpos0))
+        # body_pos y entries of the 13 real bodies: shifted by the drop height at reset.
+        lift = np.zeros(OBS_SIZE, np.float32)
+        lift[OBS_GROUPS["body_pos"]][3 + 1::3] = 1.0
+        return dict(data=data, muscle=physics.MuscleState(a0, fibre), obs=obs,
+                    lift=jnp.asarray(lift))
+
+    def sample_scenario(self, key) -> Scenario:
+        c = self.config
+        k = jax.random.split(key, 5)
+        return Scenario(
+            drop_height=sample_dist(c.drop_height, k[0]),
+            incline_forward=jnp.deg2rad(sample_dist(c.incline_forward_deg, k[1])),
+            incline_lateral=jnp.deg2rad(sample_dist(c.incline_lateral_deg, k[2])),
+            obs_sigma=sample_dist(c.obs_noise, k[3]),
+            act_sigma=sample_dist(c.act_noise, k[4]),
+        )
+
+    def start_height(self, sc: Scenario):
+        """Pelvis height above the default at reset: drop height + incline offset."""
+        off = 0.0
+        if self.config.incline_offset:
+            off = 0.5 * (jnp.abs(jnp.sin(sc.incline_forward)) + jnp.abs(jnp.sin(sc.incline_lateral)))
+        return sc.drop_height + off
+
+    def _reset(self, key) -> EnvState:
+        """A new episode with a scenario sampled from the config (``env.reset``)."""
+        k_sc, k_ep = jax.random.split(key)
+        return self._reset_with(k_ep, self.sample_scenario(k_sc))
+
+    def _reset_with(self, key, scenario: Scenario) -> EnvState:
+        """A new episode under an explicit scenario (``env.reset_with``; used by the
+        evaluation protocols)."""
+        t = self._template
+        lift = self.start_height(scenario)
+        qpos = t["data"].qpos.at[self.info.pelvis_ty_qpos].add(lift)
+        data = t["data"].replace(qpos=qpos)
+        k_noise, k_next = jax.random.split(key)
+        clean = t["obs"] + lift * t["lift"]
+        obs = clean + scenario.obs_sigma * jax.random.normal(k_noise, (OBS_SIZE,))
+        z = jnp.zeros((), jnp.float32)
+        metrics = self._zero_metrics()
+        info = dict(key=k_next, steps=jnp.zeros((), jnp.int32), episode_return=z,
+                    terminated=z, truncated=z, final_obs=obs, nonfinite=z)
+        return EnvState(data, t["muscle"], scenario, obs, z, z, metrics, info)
+
+    def _zero_metrics(self):
+        z = jnp.zeros((), jnp.float32)
+        return dict(standing_time=z, episode_return=z, pelvis_height=z, grf_right=z,
+                    grf_left=z, both_feet=z, penalty=z)
+
+    # ------------------------------------------------------------------------ step
+    def _model_for(self, sc: Scenario):
+        """The MJX model of this env's scenario: MuJoCo contacts need the floor geom
+        itself tilted; Hunt-Crossley contacts only its normal (see ``step``)."""
+        m = self.mjx_model
+        if self.spheres is not None:
+            return m
+        q = floor_quat(sc.incline_forward, sc.incline_lateral)
+        return m.replace(geom_quat=m.geom_quat.at[self.info.floor_geom].set(q))
+
+    def reward(self, activation, pelvis_height, grf_vertical):
+        """Paper eqs. (1)-(4). ``grf_vertical`` (2,) is (right, left) in N."""
+        r = self.config.reward
+        w = grf_vertical / self.body_weight
+        both = jnp.all(grf_vertical > r.contact_threshold).astype(jnp.float32)
+        penalty = (r.w_act * jnp.sum(activation ** 2)
+                   + r.w_height * (pelvis_height - r.h0) ** 2
+                   + r.w_foot * (1.0 - w[1] / r.foot_share) ** 2
+                   + r.w_foot * (1.0 - w[0] / r.foot_share) ** 2
+                   + r.w_contact * (1.0 - both))
+        return r.grf_bonus * both - penalty / r.normaliser, penalty, both
+
+    def _step(self, state: EnvState, action: jax.Array) -> EnvState:
+        """One control step (``control_dt``) with excitations ``action`` (22,) in [0, 1]."""
+        action = jnp.asarray(action)
+        if action.shape != (ACTION_SIZE,):
+            raise ValueError(f"action must have shape ({ACTION_SIZE},) per env (got "
+                             f"{action.shape}); vmap step over a batch of envs")
+        sc = state.scenario
+        key, k_act, k_obs, k_reset = jax.random.split(state.info["key"], 4)
+        u = action + sc.act_sigma * jax.random.normal(k_act, action.shape)
+        u = jnp.clip(u, 0.0, 1.0)
+        m = self._model_for(sc)
+        normal = hc.plane_normal(sc.incline_forward, sc.incline_lateral)
+
+        def body(_, carry):
+            d, ms, _ = carry
+            d, ms, _, grf = physics.physics_step(m, self.info, self.params, self.config.tendon,
+                                                 d, ms, u, self.spheres, normal)
+            return d, ms, grf
+
+        grf0 = jnp.zeros((2, 3), jnp.float32)
+        d, ms, grf = jax.lax.fori_loop(0, self.config.substeps, body,
+                                       (state.data, state.muscle, grf0))
+        d_kin = mjx.kinematics(m, d)
+        clean = self.observe(d_kin, d.qacc, ms.activation)
+        obs = clean + sc.obs_sigma * jax.random.normal(k_obs, clean.shape)
+        height = d.qpos[self.info.pelvis_ty_qpos]
+        grf_v = grf[:, 2]
+        reward, penalty, both = self.reward(ms.activation, height, grf_v)
+        steps = state.info["steps"] + 1
+        terminated = (height < self.config.termination_height).astype(jnp.float32)
+        truncated = (1.0 - terminated) * (steps >= self.max_steps).astype(jnp.float32)
+        done = jnp.maximum(terminated, truncated)
+        finite = jnp.all(jnp.isfinite(obs)) & jnp.all(jnp.isfinite(d.qvel))
+        ep_return = state.info["episode_return"] + reward
+        metrics = dict(standing_time=steps.astype(jnp.float32) * self.dt,
+                       episode_return=ep_return, pelvis_height=height,
+                       grf_right=grf_v[0], grf_left=grf_v[1], both_feet=both, penalty=penalty)
+        info = dict(key=key, steps=steps, episode_return=ep_return, terminated=terminated,
+                    truncated=truncated, final_obs=obs,
+                    nonfinite=state.info["nonfinite"] + (1.0 - finite.astype(jnp.float32)))
+        new = EnvState(d, ms, sc, obs, reward, done, metrics, info)
+        if self.auto_reset:
+            new = self._auto_reset(new, k_reset)
+        return new
+
+    def _auto_reset(self, state: EnvState, key) -> EnvState:
+        fresh = self._reset(key)
+        fresh_info = dict(fresh.info, final_obs=state.obs, terminated=state.info["terminated"],
+                          truncated=state.info["truncated"], nonfinite=state.info["nonfinite"])
+        fresh = fresh.replace(info=fresh_info)
+        done = state.done > 0.5
+
+        def pick(a, b):
+            return jnp.where(done, a, b)
+
+        keep = dict(reward=state.reward, done=state.done, metrics=state.metrics)
+        merged = jax.tree_util.tree_map(pick, fresh, state)
+        return merged.replace(**keep)
+
+
+def make_env(config: EnvConfig | None = None, auto_reset: bool = False, **overrides) -> PostureEnv:
+    """Build the env from a config and/or keyword overrides of :class:`EnvConfig` fields.
+
+    ``make_env(drop_height=0.06, obs_noise=0.02, time_limit=600.0)``; unknown keys and
+    impossible values raise :class:`~mjx_posture.config.ConfigError`.
+    """
+    config = config or EnvConfig()
+    if overrides:
+        config = cfgmod.replace(config, **overrides)
+    return PostureEnv(config, auto_reset=auto_reset)
+
+
+def rollout(env: PostureEnv, policy_fn: Callable[[Any, jax.Array, jax.Array], jax.Array],
+            params: Any, key, num_envs: int, num_steps: int, scenario: Scenario | None = None,
+            keep: Callable[[EnvState], Any] | None = None):
+    """Batched rollout: ``num_envs`` episodes of ``num_steps`` steps, jittable.
+
+    ``policy_fn(params, obs, key) -> action`` is applied per env (vmapped here). Envs
+    are not reset when they end (they keep simulating past a fall); use the returned
+    ``done`` flags. ``scenario`` (batched, leading axis ``num_envs``) overrides sampling.
+    ``keep(state)`` selects what to record per step (default: obs, reward, done,
+    metrics). Returns (final batched state, per-step records with leading axis
+    ``num_steps``).
+    """
+    k_reset, k_roll = jax.random.split(key)
+    keys = jax.random.split(k_reset, num_envs)
+    if scenario is None:
+        state = jax.vmap(env.reset)(keys)
+    else:
+        state = jax.vmap(env.reset_with)(keys, scenario)
+    keep = keep or (lambda s: dict(obs=s.obs, reward=s.reward, done=s.done, metrics=s.metrics))
+    step = jax.vmap(env.step)
+    act = jax.vmap(policy_fn, in_axes=(None, 0, 0))
+
+    def body(carry, k):
+        s = carry
+        a = act(params, s.obs, jax.random.split(k, num_envs))
+        s = step(s, a)
+        return s, keep(s)
+
+    return jax.lax.scan(body, state, jax.random.split(k_roll, num_steps))
