@@ -70,6 +70,15 @@ class Scenario:
     incline_lateral: jax.Array
     obs_sigma: jax.Array
     act_sigma: jax.Array
+    time_limit: jax.Array  # s; the episode is truncated after this much simulated time
+
+    @classmethod
+    def make(cls, drop_height=0.0, incline_forward=0.0, incline_lateral=0.0, obs_sigma=0.0,
+             act_sigma=0.0, time_limit=10.0, shape=()):
+        """Scenario from plain numbers (radians), broadcast to ``shape`` (e.g. (num_envs,))."""
+        f = lambda v: jnp.broadcast_to(jnp.asarray(v, jnp.float32), shape)  # noqa: E731
+        return cls(f(drop_height), f(incline_forward), f(incline_lateral), f(obs_sigma),
+                   f(act_sigma), f(time_limit))
 
 
 @struct.dataclass
@@ -133,7 +142,6 @@ class PostureEnv:
         self.spheres = hc.spheres(self.mj_model) if config.contact == "hunt_crossley" else None
         self.params = mus.default_params()
         self.dt = config.control_dt
-        self.max_steps = int(round(config.time_limit / config.control_dt))
         self.body_weight = self.info.total_mass * GRAVITY
         self._template = self._make_template()
         # Jitted entry points: results are always committed device arrays, so a state
@@ -197,6 +205,7 @@ class PostureEnv:
             incline_lateral=jnp.deg2rad(sample_dist(c.incline_lateral_deg, k[2])),
             obs_sigma=sample_dist(c.obs_noise, k[3]),
             act_sigma=sample_dist(c.act_noise, k[4]),
+            time_limit=jnp.asarray(c.time_limit, jnp.float32),
         )
 
     def start_height(self, sc: Scenario):
@@ -284,7 +293,8 @@ class PostureEnv:
         reward, penalty, both = self.reward(ms.activation, height, grf_v)
         steps = state.info["steps"] + 1
         terminated = (height < self.config.termination_height).astype(jnp.float32)
-        truncated = (1.0 - terminated) * (steps >= self.max_steps).astype(jnp.float32)
+        max_steps = jnp.round(sc.time_limit / self.dt).astype(jnp.int32)
+        truncated = (1.0 - terminated) * (steps >= max_steps).astype(jnp.float32)
         done = jnp.maximum(terminated, truncated)
         finite = jnp.all(jnp.isfinite(obs)) & jnp.all(jnp.isfinite(d.qvel))
         ep_return = state.info["episode_return"] + reward

@@ -85,13 +85,18 @@ def activation_rate(u, a, p: MuscleParams):
 
 
 def activation_step(u, a, dt, p: MuscleParams):
-    """Advance activation by ``dt`` with the time constant frozen over the step.
+    """Advance activation by ``dt`` (excitation ``u`` held constant).
 
-    Exact for a constant time constant, so it never overshoots ``u`` whatever ``dt``;
-    second-order accurate otherwise (see ``tests/test_muscle.py``, closed form).
+    Exponential integrator with the time constant taken at the step's midpoint
+    (predictor-corrector): second-order accurate, and like the exact solution it
+    approaches ``u`` monotonically and never overshoots it, whatever ``dt``
+    (``tests/test_muscle.py`` checks it against the closed-form step response).
     """
     u = jnp.clip(u, 0.0, 1.0)
-    tau = activation_tau(u, a, p)
+    rising = u > a  # the branch is fixed over a step, as the sign of u - a cannot change
+    tau0 = jnp.where(rising, p.tau_act * (0.5 + 1.5 * a), p.tau_deact / (0.5 + 1.5 * a))
+    a_half = u + (a - u) * jnp.exp(-0.5 * dt / tau0)
+    tau = jnp.where(rising, p.tau_act * (0.5 + 1.5 * a_half), p.tau_deact / (0.5 + 1.5 * a_half))
     return u + (a - u) * jnp.exp(-dt / tau)
 
 

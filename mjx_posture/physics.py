@@ -18,6 +18,7 @@ import jax.numpy as jnp
 import numpy as np
 from flax import struct
 from mujoco import mjx
+from mujoco.mjx._src import smooth as mjx_smooth
 from mujoco.mjx._src import support as mjx_support
 
 from mjx_posture import contact as hc
@@ -78,22 +79,28 @@ def physics_step(m: mjx.Model, info: ModelInfo, p: mus.MuscleParams,
     (2, 3) ground reaction force on the right and left foot (N, world frame).
     """
     dt = m.opt.timestep
-    d = mjx.fwd_position(m, d)
-    d = mjx.fwd_velocity(m, d)
+    if spheres is None:
+        d = mjx.fwd_position(m, d)
+        d = mjx.fwd_velocity(m, d)
+    else:
+        d = _smooth_dynamics(m, d)
     force = tendon_forces(tendon, d, ms, p)
     qfrc = passive_forces(info, d, m.nv)
-    if spheres is not None:
-        qfrc_c, f_sphere, _ = hc.sphere_forces(m, d, spheres, floor_normal)
-        qfrc = qfrc + qfrc_c
-        grf = jnp.asarray(np.eye(2)[spheres.foot].T, f_sphere.dtype) @ f_sphere
-    d = d.replace(ctrl=-force, qfrc_applied=qfrc)
-    d = mjx.fwd_actuation(m, d)
-    d = mjx.fwd_acceleration(m, d)
     if spheres is None:
+        d = d.replace(ctrl=-force, qfrc_applied=qfrc)
+        d = mjx.fwd_actuation(m, d)
+        d = mjx.fwd_acceleration(m, d)
         d = mjx.solve(m, d)
         grf = foot_grf(info, m, d)
     else:
-        d = d.replace(qacc=d.qacc_smooth)
+        qfrc_c, f_sphere, _ = hc.sphere_forces(m, d, spheres, floor_normal)
+        # Tendon tension pulls along -dL/dq: the actuator transmission, done directly.
+        qfrc = qfrc + qfrc_c - d._impl.ten_J.T @ force
+        qfrc_smooth = qfrc - d.qfrc_bias
+        qacc = mjx_smooth.solve_m(m, d, qfrc_smooth)
+        d = d.replace(ctrl=-force, qfrc_applied=qfrc, qfrc_smooth=qfrc_smooth,
+                      qacc_smooth=qacc, qacc=qacc)
+        grf = jnp.asarray(np.eye(2)[spheres.foot].T, f_sphere.dtype) @ f_sphere
     mtu_next = d.ten_length + dt * d._impl.ten_velocity
     d = mjx.euler(m, d)
     act = mus.activation_step(excitation, ms.activation, dt, p)
@@ -102,6 +109,26 @@ def physics_step(m: mjx.Model, info: ModelInfo, p: mus.MuscleParams,
     else:
         fibre = mus.fibre_from_mtu_rigid(mtu_next, p)
     return d, MuscleState(act, fibre), force, grf
+
+
+def _smooth_dynamics(m: mjx.Model, d: mjx.Data) -> mjx.Data:
+    """MJX's fwd_position + fwd_velocity, less what this model never uses.
+
+    Valid when there are no MuJoCo contacts or other constraints, no joint or tendon
+    springs, damping or armature, no cameras and no actuators of MuJoCo's own (the
+    muscles' forces are applied through the tendon Jacobian by ``physics_step``):
+    ``tests/test_physics.py`` checks it against the full pipeline. Skips collision,
+    constraint assembly, passive forces, actuator transmission and the tendon-armature
+    bias, whose tendon Jacobian time derivative is the most expensive item there.
+    """
+    d = mjx_smooth.kinematics(m, d)
+    d = mjx_smooth.com_pos(m, d)
+    d = mjx_smooth.tendon(m, d)
+    d = mjx_smooth.crb(m, d)
+    d = mjx_smooth.factor_m(m, d)
+    d = d.tree_replace({"_impl.ten_velocity": d._impl.ten_J @ d.qvel})
+    d = mjx_smooth.com_vel(m, d)
+    return mjx_smooth.rne(m, d)
 
 
 def contact_forces_world(m: mjx.Model, d: mjx.Data) -> jax.Array:

@@ -1,0 +1,156 @@
+"""Environment throughput: control steps per second against batch size.
+
+Backends:
+  mjx     the full env step (muscles, Hunt-Crossley contact, obs, reward, auto-reset)
+          under jit(vmap), scanned over ``--steps`` steps inside one compiled call;
+  native  MuJoCo C on the same MJCF through ``mujoco.rollout`` on all CPU cores: the
+          skeleton, tendons and MuJoCo's own contacts (pairs) with random tendon forces
+          held for each 0.01 s control step. It has no Thelen muscle or Hunt-Crossley
+          law (those exist only in JAX), so it is the CPU physics peer, not the same work.
+
+Examples:
+  python benchmarks/env_throughput.py --backend mjx --batch 1 16 256 1024 --out mjx.json
+  python benchmarks/env_throughput.py --backend native --batch 1 16 256 1024
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import platform
+import statistics
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+
+def machine_info() -> dict:
+    import jax
+    import mujoco
+
+    cpu = platform.processor() or platform.machine()
+    try:
+        for line in Path("/proc/cpuinfo").read_text().splitlines():
+            if line.startswith("model name"):
+                cpu = line.split(":", 1)[1].strip()
+                break
+    except OSError:
+        pass
+    dev = jax.devices()[0]
+    return dict(device=dev.device_kind, platform=dev.platform, jax=jax.__version__,
+                mujoco=mujoco.__version__, cpu=cpu, cpu_count=os.cpu_count(),
+                python=platform.python_version(), command=" ".join(sys.argv))
+
+
+def bench_mjx(batch: int, steps: int, repeats: int, substeps: int, tendon: str,
+              contact: str) -> dict:
+    import jax
+    import jax.numpy as jnp
+
+    from mjx_posture import make_env
+
+    env = make_env(auto_reset=True, substeps=substeps, tendon=tendon, contact=contact)
+    step = jax.vmap(env.step)
+
+    def run(states, key):
+        def body(s, k):
+            u = jax.random.uniform(k, (batch, env.action_size))
+            return step(s, u), None
+
+        s, _ = jax.lax.scan(body, states, jax.random.split(key, steps))
+        return s
+
+    states = jax.jit(jax.vmap(env.reset))(jax.random.split(jax.random.PRNGKey(0), batch))
+    t0 = time.perf_counter()
+    fn = jax.jit(run, donate_argnums=0).lower(states, jax.random.PRNGKey(1)).compile()
+    compile_s = time.perf_counter() - t0
+    states = fn(states, jax.random.PRNGKey(1))
+    jax.block_until_ready(states)
+    times = []
+    for r in range(repeats):
+        t0 = time.perf_counter()
+        states = fn(states, jax.random.PRNGKey(2 + r))
+        jax.block_until_ready(states)
+        times.append(time.perf_counter() - t0)
+    nonfinite = float(jnp.sum(states.info["nonfinite"]))
+    t = statistics.median(times)
+    return dict(backend="mjx", batch=batch, steps=steps, substeps=substeps, tendon=tendon,
+                contact=contact, compile_s=compile_s, seconds=t,
+                steps_per_s=batch * steps / t, physics_steps_per_s=batch * steps * substeps / t,
+                nonfinite_envs=nonfinite)
+
+
+def bench_native(batch: int, steps: int, repeats: int, substeps: int) -> dict:
+    import mujoco
+    from mujoco import rollout
+
+    from mjx_posture import model as modelmod
+
+    m = modelmod.load_mj_model(substeps=substeps, mujoco_contacts=True)
+    nthread = os.cpu_count() or 1
+    datas = [mujoco.MjData(m) for _ in range(nthread)]
+    d = mujoco.MjData(m)
+    spec = mujoco.mjtState.mjSTATE_FULLPHYSICS
+    x0 = np.zeros(mujoco.mj_stateSize(m, spec))
+    mujoco.mj_getState(m, d, x0, spec)
+    rng = np.random.default_rng(0)
+    nstep = steps * substeps
+    ctrl = -rng.uniform(0.0, 500.0, (batch, steps, 1, m.nu)).repeat(substeps, 2)
+    ctrl = ctrl.reshape(batch, nstep, m.nu)
+    init = np.tile(x0, (batch, 1))
+    t0 = time.perf_counter()
+    rollout.rollout(m, datas, init, ctrl[:, :1], persistent_pool=True)
+    compile_s = time.perf_counter() - t0
+    times = []
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        rollout.rollout(m, datas, init, ctrl, persistent_pool=True)
+        times.append(time.perf_counter() - t0)
+    t = statistics.median(times)
+    return dict(backend="native", batch=batch, steps=steps, substeps=substeps, threads=nthread,
+                contact="mujoco", tendon="none (random tendon forces)", compile_s=compile_s,
+                seconds=t, steps_per_s=batch * steps / t,
+                physics_steps_per_s=batch * steps * substeps / t)
+
+
+def table(rows) -> str:
+    out = ["| backend | contact | batch | env steps/s | physics steps/s | compile s |",
+           "|---|---|---:|---:|---:|---:|"]
+    for r in rows:
+        out.append(f"| {r['backend']} | {r['contact']} | {r['batch']} | {r['steps_per_s']:,.0f} | "
+                   f"{r['physics_steps_per_s']:,.0f} | {r['compile_s']:.1f} |")
+    return "\n".join(out)
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--backend", choices=["mjx", "native"], default="mjx")
+    ap.add_argument("--batch", type=int, nargs="+", default=[1, 16, 256])
+    ap.add_argument("--steps", type=int, default=100, help="control steps per timed call")
+    ap.add_argument("--repeats", type=int, default=3)
+    ap.add_argument("--substeps", type=int, default=10)
+    ap.add_argument("--tendon", choices=["elastic", "rigid"], default="elastic")
+    ap.add_argument("--contact", choices=["hunt_crossley", "mujoco"], default="hunt_crossley")
+    ap.add_argument("--out", type=Path, help="write results JSON here")
+    args = ap.parse_args(argv)
+    info = machine_info()
+    print(json.dumps(info))
+    rows = []
+    for b in args.batch:
+        if args.backend == "mjx":
+            r = bench_mjx(b, args.steps, args.repeats, args.substeps, args.tendon, args.contact)
+        else:
+            r = bench_native(b, args.steps, args.repeats, args.substeps)
+        rows.append(r)
+        print(json.dumps(r), flush=True)
+    print(table(rows))
+    if args.out:
+        args.out.parent.mkdir(parents=True, exist_ok=True)
+        args.out.write_text(json.dumps(dict(machine=info, results=rows), indent=1))
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,59 @@
+"""Shared, session-scoped compiled functions: JIT compiles dominate the suite's time."""
+
+from __future__ import annotations
+
+import os
+
+os.environ.setdefault("XLA_FLAGS", "--xla_force_host_platform_device_count=4")
+
+import jax  # noqa: E402
+import jax.numpy as jnp  # noqa: E402
+import pytest  # noqa: E402
+
+from mjx_posture import make_env  # noqa: E402
+
+BATCH = 32  # envs in the shared batched rollout
+HORIZON = 300  # control steps (3 s) in the shared batched rollout
+
+
+def gpu_available() -> bool:
+    return any(d.platform == "gpu" for d in jax.devices())
+
+
+def pytest_collection_modifyitems(config, items):
+    if gpu_available():
+        return
+    skip = pytest.mark.skip(reason="needs a GPU")
+    for item in items:
+        if "gpu" in item.keywords:
+            item.add_marker(skip)
+
+
+@pytest.fixture(scope="session")
+def env():
+    """The default environment (Hunt-Crossley contact, elastic tendons, 10 substeps)."""
+    return make_env()
+
+
+@pytest.fixture(scope="session")
+def batched(env):
+    """(reset_with, rollout) compiled once for BATCH envs and HORIZON steps.
+
+    ``rollout(states, actions)`` with actions (HORIZON, BATCH, 22) returns the final
+    states and per-step records (obs, reward, done, metrics, qpos, info flags).
+    """
+    reset_with = jax.jit(jax.vmap(env.reset_with))
+    step = jax.vmap(env.step)
+
+    @jax.jit
+    def rollout(states, actions):
+        def body(s, a):
+            s = step(s, a)
+            rec = dict(obs=s.obs, reward=s.reward, done=s.done, metrics=s.metrics,
+                       qpos=s.data.qpos, terminated=s.info["terminated"],
+                       truncated=s.info["truncated"], nonfinite=s.info["nonfinite"])
+            return s, rec
+
+        return jax.lax.scan(body, states, actions)
+
+    return reset_with, rollout

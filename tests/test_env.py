@@ -1,0 +1,210 @@
+"""The drop-test environment: contract, reward, stability, bad input."""
+
+from __future__ import annotations
+
+import jax
+import jax.numpy as jnp
+import mujoco
+import numpy as np
+import pytest
+
+from conftest import BATCH, HORIZON
+from mjx_posture import OBS_GROUPS, OBS_SIZE, Scenario, make_env, rollout
+from mjx_posture.config import ConfigError, EnvConfig, RewardConfig
+from mjx_posture.env import euler_xyz
+
+T = np.array([[1, 0, 0], [0, 0, -1], [0, 1, 0]], float)  # OpenSim -> MuJoCo
+
+
+def scenarios(n, key, drop=(0.0, 0.10), incline=10.0, time_limit=10.0):
+    k1, k2, k3 = jax.random.split(key, 3)
+    return Scenario.make(
+        drop_height=jax.random.uniform(k1, (n,), minval=drop[0], maxval=drop[1]),
+        incline_forward=jnp.deg2rad(jax.random.uniform(k2, (n,), minval=-incline, maxval=incline)),
+        incline_lateral=jnp.deg2rad(jax.random.uniform(k3, (n,), minval=-incline, maxval=incline)),
+        time_limit=time_limit, shape=(n,))
+
+
+def test_obs_groups_layout():
+    sizes = {k: s.stop - s.start for k, s in OBS_GROUPS.items()}
+    assert list(sizes) == ["body_pos", "body_rot", "joint_pos", "joint_vel", "joint_acc",
+                           "activation"]
+    assert list(sizes.values()) == [42, 42, 21, 21, 21, 22]
+    stops = [s.stop for s in OBS_GROUPS.values()]
+    starts = [s.start for s in OBS_GROUPS.values()]
+    assert starts[0] == 0 and starts[1:] == stops[:-1] and stops[-1] == OBS_SIZE == 169
+
+
+def test_reset_and_step_jit_and_vmap_256(env):
+    n = 256
+    s = jax.jit(jax.vmap(env.reset))(jax.random.split(jax.random.PRNGKey(0), n))
+    assert s.obs.shape == (n, 169) and s.reward.shape == (n,) and s.done.shape == (n,)
+    s2 = jax.jit(jax.vmap(env.step))(s, jnp.full((n, 22), 0.05))
+    assert s2.obs.shape == (n, 169)
+    assert "standing_time" in s2.metrics and s2.metrics["standing_time"].shape == (n,)
+    np.testing.assert_allclose(np.asarray(s2.metrics["standing_time"]), 0.01, atol=1e-7)
+    assert np.all(np.isfinite(np.asarray(s2.obs)))
+    # Default scenario: drop 2 +- 2 cm above 0.94 m.
+    h0 = np.asarray(s.data.qpos[:, env.info.pelvis_ty_qpos])
+    assert h0.min() >= 0.94 - 1e-6 and h0.max() <= 0.98 + 1e-6 and h0.std() > 0.005
+
+
+def test_reward_equals_paper_equations(env):
+    rng = np.random.default_rng(0)
+    mg = env.body_weight
+    for _ in range(20):
+        m = rng.uniform(0, 1, 22)
+        H = rng.uniform(0.5, 1.0)
+        grf = rng.uniform(0, 1.2 * mg, 2) * (rng.uniform() > 0.2)
+        r, _, both = env.reward(jnp.asarray(m), jnp.asarray(H), jnp.asarray(grf))
+        WR, WL = grf / mg
+        R_grf = float(grf[0] > 1.0 and grf[1] > 1.0)
+        penalty = (np.sum(m ** 2) + 16 * (H - 0.94) ** 2 + 64 * (1 - WL / 0.65) ** 2
+                   + 64 * (1 - WR / 0.65) ** 2 + 128 * (1 - R_grf))
+        assert float(r) == pytest.approx(2 * R_grf - penalty / 273, rel=1e-5, abs=1e-5)
+        assert float(both) == R_grf
+
+
+def test_observation_matches_mujoco_kinematics(env):
+    s = env.reset_with(jax.random.PRNGKey(1), Scenario.make(drop_height=0.03))
+    for _ in range(3):
+        s = env.step(s, jnp.full(22, 0.2))
+    m = env.mj_model
+    d = mujoco.MjData(m)
+    d.qpos[:] = np.asarray(s.data.qpos)
+    mujoco.mj_kinematics(m, d)
+    obs = np.asarray(s.obs)
+    pos = obs[OBS_GROUPS["body_pos"]].reshape(14, 3)
+    rot = obs[OBS_GROUPS["body_rot"]].reshape(14, 3)
+    np.testing.assert_allclose(pos[0], 0) and np.testing.assert_allclose(rot[0], 0)
+    for k, bid in enumerate(env.info.obs_body_ids):
+        np.testing.assert_allclose(T @ pos[k + 1], d.xpos[bid], atol=1e-5)
+        R = T.T @ d.xmat[bid].reshape(3, 3) @ T
+        np.testing.assert_allclose(rot[k + 1], np.asarray(euler_xyz(jnp.asarray(R))), atol=1e-4)
+    jp = obs[OBS_GROUPS["joint_pos"]].reshape(7, 3)
+    q = {m.joint(i).name: d.qpos[m.jnt_qposadr[i]] for i in range(m.njnt)}
+    np.testing.assert_allclose(jp[0], [q["pelvis_tilt"], q["pelvis_list"], q["pelvis_rotation"]], atol=1e-6)
+    np.testing.assert_allclose(jp[1], [q["hip_flexion_r"], q["hip_adduction_r"], 0.0], atol=1e-6)
+    np.testing.assert_allclose(jp[2], [q["knee_angle_r"], 0, 0], atol=1e-6)
+    np.testing.assert_allclose(jp[6], [q["ankle_angle_l"], 0, 0], atol=1e-6)
+    np.testing.assert_allclose(obs[OBS_GROUPS["activation"]], np.asarray(s.muscle.activation))
+
+
+def test_euler_xyz_roundtrip():
+    rng = np.random.default_rng(0)
+    for _ in range(10):
+        a, b, c = rng.uniform(-1.2, 1.2, 3)
+        Rx = np.array([[1, 0, 0], [0, np.cos(a), -np.sin(a)], [0, np.sin(a), np.cos(a)]])
+        Ry = np.array([[np.cos(b), 0, np.sin(b)], [0, 1, 0], [-np.sin(b), 0, np.cos(b)]])
+        Rz = np.array([[np.cos(c), -np.sin(c), 0], [np.sin(c), np.cos(c), 0], [0, 0, 1]])
+        np.testing.assert_allclose(np.asarray(euler_xyz(jnp.asarray(Rx @ Ry @ Rz))), [a, b, c], atol=1e-5)
+
+
+def test_random_excitation_drops_and_inclines_stay_finite(env, batched):
+    """Long random-excitation rollouts, drops 0-10 cm, inclines up to +-10 deg: no NaN/inf."""
+    reset_with, roll = batched
+    key = jax.random.PRNGKey(42)
+    s = reset_with(jax.random.split(key, BATCH), scenarios(BATCH, key))
+    # Smooth random excitation: piecewise constant over 10 steps, some strong.
+    u = jax.random.uniform(jax.random.PRNGKey(3), (HORIZON // 10, BATCH, 22))
+    acts = jnp.repeat(u, 10, axis=0)
+    s, rec = roll(s, acts)
+    for name in ("obs", "reward", "qpos"):
+        assert np.all(np.isfinite(np.asarray(rec[name]))), name
+    assert float(np.asarray(rec["nonfinite"]).max()) == 0.0
+
+
+def test_zero_excitation_falls_within_a_few_seconds(env, batched):
+    reset_with, roll = batched
+    key = jax.random.PRNGKey(5)
+    s = reset_with(jax.random.split(key, BATCH), scenarios(BATCH, key, incline=5.0))
+    s, rec = roll(s, jnp.zeros((HORIZON, BATCH, 22)))
+    term = np.asarray(rec["terminated"])
+    assert np.all(term.max(axis=0) == 1.0), "every env must fall within 3 s"
+    first = term.argmax(axis=0)
+    # The episode ends exactly when the pelvis first goes below 0.6 m.
+    h = np.asarray(rec["qpos"])[:, :, env.info.pelvis_ty_qpos]
+    for e in range(BATCH):
+        assert h[first[e], e] < 0.6 and np.all(h[: first[e], e] >= 0.6)
+    # standing_time is exact to the control step.
+    st = np.asarray(rec["metrics"]["standing_time"])[first, np.arange(BATCH)]
+    np.testing.assert_allclose(st, (first + 1) * 0.01, atol=1e-6)
+
+
+def test_time_limit_truncates_not_terminates(env, batched):
+    reset_with, roll = batched
+    key = jax.random.PRNGKey(6)
+    s = reset_with(jax.random.split(key, BATCH), scenarios(BATCH, key, drop=(0.0, 0.0),
+                                                           incline=0.0, time_limit=0.05))
+    s, rec = roll(s, jnp.full((HORIZON, BATCH, 22), 0.05))
+    trunc = np.asarray(rec["truncated"])
+    assert np.all(trunc[4] == 1.0) and np.all(trunc[:4] == 0.0)
+    assert np.all(np.asarray(rec["terminated"])[:5] == 0.0)
+    assert np.all(np.asarray(rec["done"])[4] == 1.0)
+
+
+def test_standing_start_reaction_supports_the_body(env, batched):
+    """Feet on the ground at rest carry the body weight (both feet, symmetric)."""
+    reset_with, roll = batched
+    s = reset_with(jax.random.split(jax.random.PRNGKey(0), BATCH), Scenario.make(shape=(BATCH,)))
+    s, rec = roll(s, jnp.full((HORIZON, BATCH, 22), 0.05))
+    grf = np.asarray(rec["metrics"]["grf_right"]) + np.asarray(rec["metrics"]["grf_left"])
+    # Averaged over the first 0.3 s the vertical GRF is the body weight (the COM hardly
+    # moves), and both feet carry it equally.
+    assert grf[:30].mean(axis=0) == pytest.approx(np.full(BATCH, env.body_weight), rel=0.06)
+    np.testing.assert_allclose(np.asarray(rec["metrics"]["grf_right"])[:30],
+                               np.asarray(rec["metrics"]["grf_left"])[:30], rtol=1e-3, atol=0.5)
+    assert np.all(np.asarray(rec["metrics"]["both_feet"])[:30] == 1.0)
+
+
+def test_deterministic_for_a_key(env):
+    s = env.reset(jax.random.PRNGKey(9))
+    a = jax.random.uniform(jax.random.PRNGKey(1), (22,))
+    o1 = np.asarray(env.step(s, a).obs)
+    o2 = np.asarray(env.step(env.reset(jax.random.PRNGKey(9)), a).obs)
+    np.testing.assert_array_equal(o1, o2)
+
+
+def test_auto_reset_keeps_final_obs():
+    env = make_env(auto_reset=True, time_limit=0.02, drop_height=0.0)
+    s = env.reset(jax.random.PRNGKey(0))
+    s = env.step(s, jnp.zeros(22))
+    assert float(s.done) == 0.0 and int(s.info["steps"]) == 1
+    s = env.step(s, jnp.zeros(22))
+    assert float(s.done) == 1.0 and float(s.info["truncated"]) == 1.0
+    assert int(s.info["steps"]) == 0  # already reset
+    assert float(s.metrics["standing_time"]) == pytest.approx(0.02)
+    assert not np.allclose(np.asarray(s.info["final_obs"]), np.asarray(s.obs))
+
+
+def test_noise_scenarios(env):
+    sc = Scenario.make(obs_sigma=0.1)
+    a = np.asarray(env.reset_with(jax.random.PRNGKey(0), sc).obs)
+    b = np.asarray(env.reset_with(jax.random.PRNGKey(0), Scenario.make()).obs)
+    assert 0.05 < np.std(a - b) < 0.15
+
+
+def test_rollout_api(env):
+    def policy(params, obs, key):
+        return jnp.full((22,), params)
+
+    final, rec = jax.jit(lambda k: rollout(env, policy, 0.05, k, num_envs=4, num_steps=3))(
+        jax.random.PRNGKey(0))
+    assert rec["obs"].shape == (3, 4, 169) and rec["reward"].shape == (3, 4)
+    assert final.obs.shape == (4, 169)
+
+
+def test_bad_input_is_reported_clearly(env):
+    with pytest.raises(ConfigError, match=r"unknown key\(s\) \['dorp_height'\].*allowed"):
+        make_env(dorp_height=0.1)
+    with pytest.raises(ConfigError, match=r"obs_noise.*\[0.0, 1.0\]"):
+        make_env(obs_noise=2.0)
+    with pytest.raises(ConfigError, match="obs_noise"):
+        make_env(obs_noise={"normal": [0.0, 0.1]})  # unbounded normal can go negative
+    with pytest.raises(ConfigError, match=r"tendon.*not one of \['elastic', 'rigid'\]"):
+        make_env(tendon="springy")
+    with pytest.raises(ConfigError, match="substeps"):
+        make_env(substeps=0)
+    with pytest.raises(ValueError, match=r"action must have shape \(22,\)"):
+        env.step(env.reset(jax.random.PRNGKey(0)), jnp.zeros(21))
+    assert isinstance(EnvConfig().reward, RewardConfig)

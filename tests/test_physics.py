@@ -1,0 +1,118 @@
+"""Physics step pieces: passive joint limits, Hunt-Crossley contact, the lean pipeline."""
+
+from __future__ import annotations
+
+import jax
+import jax.numpy as jnp
+import mujoco
+import numpy as np
+import pytest
+from mujoco import mjx
+
+from mjx_posture import contact as hc
+from mjx_posture import model as M
+from mjx_posture import physics
+
+# OpenSim 4.6 CoordinateLimitForce::calcLimitForce for KneeLimit_r (limits -140..0 deg,
+# 20 N m/deg, 0.25 N m s/deg, 10 deg transition): (angle deg, speed rad/s) -> N m.
+OPENSIM_KNEE_LIMIT = [(-150, 0.0, 200.0), (-150, 1.0, 185.6760551217297),
+                      (-145, 0.0, 50.0), (-145, 1.0, 42.8380275608653),
+                      (-141, 0.0, 0.1712), (-141, 1.0, 0.04858703184200572),
+                      (-135, 1.0, 0.0), (-5, 1.0, 0.0), (2, 0.0, -2.3168),
+                      (2, 1.0, -3.146442887349433), (9, 1.0, -192.66053191011252),
+                      (15, 1.0, -314.3239448782706)]
+
+
+def test_limit_torques_match_opensim():
+    lo, hi = np.deg2rad(-140.0), np.deg2rad(0.0)
+    for deg, qd, ref in OPENSIM_KNEE_LIMIT:
+        tau = float(physics.limit_torques(jnp.deg2rad(deg), qd, lo, hi))
+        assert tau == pytest.approx(ref, rel=1e-4, abs=1e-4), (deg, qd)  # float32
+
+
+@pytest.fixture(scope="module")
+def models():
+    m_hc = M.load_mj_model()
+    return m_hc, mjx.put_model(m_hc)
+
+
+def random_data(m, seed=0):
+    rng = np.random.default_rng(seed)
+    d = mujoco.MjData(m)
+    d.qpos[:] = m.qpos0 + rng.uniform(-0.3, 0.3, m.nq)
+    d.qpos[1] = 0.93
+    d.qvel[:] = rng.uniform(-1, 1, m.nv)
+    return d
+
+
+def test_hunt_crossley_static_law(models):
+    m, mx = models
+    sp = hc.spheres(m)
+    d = mujoco.MjData(m)
+    d.qpos[:] = m.qpos0
+    d.qpos[1] = 0.93  # 1 cm lower than the default pose: every sphere penetrates
+    mujoco.mj_forward(m, d)
+    dx = mjx.put_data(m, d)
+    _, force, depth = hc.sphere_forces(mx, dx, sp, jnp.array([0.0, 0.0, 1.0]))
+    depth, force = np.asarray(depth), np.asarray(force)
+    assert np.all(depth > 0)
+    # f = 4/3 k x sqrt(R k x), k = (5e5)^(2/3) / 2  ~=  2.357e5 sqrt(R) x^1.5 (no motion).
+    k = 5e5 ** (2 / 3) / 2
+    expect = 4 / 3 * k * depth * np.sqrt(sp.radius * k * depth)
+    np.testing.assert_allclose(force[:, 2], expect, rtol=1e-4)
+    np.testing.assert_allclose(force[:, :2], 0.0, atol=1e-3)
+    assert 2.35e5 < 4 / 3 * k ** 1.5 < 2.36e5
+
+
+def test_hunt_crossley_dissipation_and_friction(models):
+    m, mx = models
+    sp = hc.spheres(m)
+    d = mujoco.MjData(m)
+    d.qpos[:] = m.qpos0
+    d.qpos[1] = 0.93
+    mujoco.mj_forward(m, d)
+    up = jnp.array([0.0, 0.0, 1.0])
+    f0 = np.asarray(hc.sphere_forces(mx, mjx.put_data(m, d), sp, up)[1])
+    d.qvel[1] = -0.2  # sinking: more force (1 + 1.5 c v)
+    f_down = np.asarray(hc.sphere_forces(mx, mjx.put_data(m, d), sp, up)[1])
+    np.testing.assert_allclose(f_down[:, 2], f0[:, 2] * (1 + 1.5 * 0.2), rtol=1e-4)
+    d.qvel[1] = 0.0
+    d.qvel[0] = 0.5  # sliding forward faster than the 0.1 m/s transition: full Coulomb
+    f_slide = np.asarray(hc.sphere_forces(mx, mjx.put_data(m, d), sp, up)[1])
+    np.testing.assert_allclose(f_slide[:, 0], -0.8 * f_slide[:, 2], rtol=1e-4)
+    d.qvel[0] = 0.05  # half the transition velocity: half the friction
+    f_slow = np.asarray(hc.sphere_forces(mx, mjx.put_data(m, d), sp, up)[1])
+    np.testing.assert_allclose(f_slow[:, 0], -0.4 * f_slow[:, 2], rtol=1e-4)
+
+
+def test_inclined_plane_normal():
+    n = np.asarray(hc.plane_normal(jnp.deg2rad(10.0), 0.0))
+    assert np.linalg.norm(n) == pytest.approx(1.0)
+    assert n[0] < 0 and n[1] == pytest.approx(0.0)  # toes-up slope faces backwards
+    n = np.asarray(hc.plane_normal(0.0, jnp.deg2rad(10.0)))
+    assert n[1] < 0 and n[0] == pytest.approx(0.0)  # left side up faces right (-y)
+    from mjx_posture.env import floor_quat
+
+    for fwd, lat in [(0.1, 0.0), (0.0, -0.15), (0.12, 0.08)]:
+        R = np.zeros(9)
+        mujoco.mju_quat2Mat(R, np.asarray(floor_quat(jnp.asarray(fwd), jnp.asarray(lat)), float))
+        np.testing.assert_allclose(R.reshape(3, 3)[:, 2], np.asarray(hc.plane_normal(fwd, lat)),
+                                   atol=1e-6)
+
+
+def test_lean_pipeline_equals_mjx_forward(models):
+    """The trimmed smooth dynamics give MJX's own tendon kinematics and bias forces."""
+    m, mx = models
+    d = mjx.put_data(m, random_data(m))
+    full = jax.jit(lambda d: mjx.fwd_velocity(mx, mjx.fwd_position(mx, d)))(d)
+    lean = jax.jit(lambda d: physics._smooth_dynamics(mx, d))(d)
+    for name in ("ten_length", "qfrc_bias", "xpos", "subtree_com"):
+        np.testing.assert_allclose(np.asarray(getattr(lean, name)), np.asarray(getattr(full, name)),
+                                   rtol=1e-5, atol=1e-5, err_msg=name)
+    np.testing.assert_allclose(np.asarray(lean._impl.ten_velocity),
+                               np.asarray(full._impl.ten_velocity), atol=1e-5)
+    # Tendon forces through -J^T f equal MuJoCo's actuator transmission.
+    f = jnp.linspace(10.0, 500.0, 22)
+    act = jax.jit(lambda d: mjx.fwd_actuation(mx, mjx.fwd_position(mx, d.replace(ctrl=-f))))(d)
+    np.testing.assert_allclose(np.asarray(-lean._impl.ten_J.T @ f), np.asarray(act.qfrc_actuator),
+                               rtol=1e-4, atol=1e-3)
