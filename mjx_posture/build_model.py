@@ -40,13 +40,14 @@ from mjx_posture import osim_kinematics as K
 ASSET = Path(__file__).parent / "assets" / "gait14dof22musc.xml"
 
 # Control and physics timing defaults (the env may override the substep count).
-TIMESTEP = 0.002  # s, physics step; the paper's control step 0.01 s = 5 substeps
+TIMESTEP = 0.001  # s, physics step: the control step 0.01 s is 10 substeps
 
-# Contact: MuJoCo soft-contact parameters calibrated against the Hunt-Crossley spheres
-# (see docs/model_validation.md, "Contact"): sinkage under body weight and the drop
-# trajectory of the passive model.
-CONTACT_SOLREF = (0.02, 1.0)
-CONTACT_SOLIMP = (0.9, 0.95, 0.02, 0.5, 2.0)
+# MuJoCo soft-contact parameters for the MJCF pairs (used with ``contact: mujoco``; the
+# default contact is the exact Hunt-Crossley law in mjx_posture.contact). Fitted by
+# ``python -m mjx_posture.validate --calibrate-mujoco-contact`` to OpenSim's pelvis
+# trajectories (passive, low, co-contraction, 4 cm drop) at 1 ms physics steps.
+CONTACT_SOLREF = (0.10505, 1.37332)
+CONTACT_SOLIMP = (0.84478, 0.98861, 0.02846, 0.5, 2.0)
 
 LEG_COORDS = ("hip_flexion", "hip_adduction", "knee_angle", "ankle_angle")
 # Pose ranges used to fit and to measure the path approximations: the physiological

@@ -18,7 +18,7 @@
 -->
 <mujoco model="gait14dof22musc">
   <compiler angle="radian" inertiafromgeom="false" autolimits="true"/>
-  <option timestep="0.002" gravity="0 0 -9.80665" integrator="Euler" cone="pyramidal" jacobian="dense">
+  <option timestep="0.001" gravity="0 0 -9.80665" integrator="Euler" cone="pyramidal" jacobian="dense">
     <flag eulerdamp="disable"/>
   </option>
   <size memory="1M"/>
@@ -181,12 +181,12 @@
     </body>
   </worldbody>
   <contact>
-    <pair name="r_heel_floor" geom1="floor" geom2="r_heel" condim="3" friction="0.8 0.8 0.005 0.0001 0.0001" solref="0.02 1" solimp="0.9 0.95 0.02 0.5 2"/>
-    <pair name="r_toe1_floor" geom1="floor" geom2="r_toe1" condim="3" friction="0.8 0.8 0.005 0.0001 0.0001" solref="0.02 1" solimp="0.9 0.95 0.02 0.5 2"/>
-    <pair name="r_toe2_floor" geom1="floor" geom2="r_toe2" condim="3" friction="0.8 0.8 0.005 0.0001 0.0001" solref="0.02 1" solimp="0.9 0.95 0.02 0.5 2"/>
-    <pair name="l_heel_floor" geom1="floor" geom2="l_heel" condim="3" friction="0.8 0.8 0.005 0.0001 0.0001" solref="0.02 1" solimp="0.9 0.95 0.02 0.5 2"/>
-    <pair name="l_toe1_floor" geom1="floor" geom2="l_toe1" condim="3" friction="0.8 0.8 0.005 0.0001 0.0001" solref="0.02 1" solimp="0.9 0.95 0.02 0.5 2"/>
-    <pair name="l_toe2_floor" geom1="floor" geom2="l_toe2" condim="3" friction="0.8 0.8 0.005 0.0001 0.0001" solref="0.02 1" solimp="0.9 0.95 0.02 0.5 2"/>
+    <pair name="r_heel_floor" geom1="floor" geom2="r_heel" condim="3" friction="0.8 0.8 0.005 0.0001 0.0001" solref="0.10505 1.37332" solimp="0.84478 0.98861 0.02846 0.5 2"/>
+    <pair name="r_toe1_floor" geom1="floor" geom2="r_toe1" condim="3" friction="0.8 0.8 0.005 0.0001 0.0001" solref="0.10505 1.37332" solimp="0.84478 0.98861 0.02846 0.5 2"/>
+    <pair name="r_toe2_floor" geom1="floor" geom2="r_toe2" condim="3" friction="0.8 0.8 0.005 0.0001 0.0001" solref="0.10505 1.37332" solimp="0.84478 0.98861 0.02846 0.5 2"/>
+    <pair name="l_heel_floor" geom1="floor" geom2="l_heel" condim="3" friction="0.8 0.8 0.005 0.0001 0.0001" solref="0.10505 1.37332" solimp="0.84478 0.98861 0.02846 0.5 2"/>
+    <pair name="l_toe1_floor" geom1="floor" geom2="l_toe1" condim="3" friction="0.8 0.8 0.005 0.0001 0.0001" solref="0.10505 1.37332" solimp="0.84478 0.98861 0.02846 0.5 2"/>
+    <pair name="l_toe2_floor" geom1="floor" geom2="l_toe2" condim="3" friction="0.8 0.8 0.005 0.0001 0.0001" solref="0.10505 1.37332" solimp="0.84478 0.98861 0.02846 0.5 2"/>
   </contact>
   <tendon>
     <spatial name="abd_r">
