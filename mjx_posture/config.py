@@ -179,7 +179,9 @@ class NetworkConfig:
     coordinator_hidden: int = 256
     per_muscle_coordination: bool = False  # softmax over K for each muscle (K x 22)
     ptanh_k_min: float = 0.25  # PTanh slope floor: k = sigmoid(.) + k_min
+    ptanh_state_dependent: bool = True  # k, x0 from linear branches (authors' code) or free
     critic_sizes: tuple = (256, 256, 256)
+    normalize_obs: bool = True  # running mean/std of observations (not in the paper)
 
 
 @dataclass(frozen=True)
@@ -208,10 +210,12 @@ class StageConfig:
 
     name: str = "stage"
     episodes: int = 3000  # episodes finished (all envs together) before the stage ends
+    env_steps: int = 0  # optional second budget in env steps (all envs); 0 = none
     train: tuple = ("observers", "policies", "coordinator", "ptanh", "critic")
     cycle_policies: bool = False  # only one sub-policy trainable at a time, cycling
     cycle_every: int = 5000  # gradient updates per active sub-policy when cycling
     selection: Literal["stage1", "reward"] = "stage1"  # checkpoint rules (see train.py)
+    init_from: str = ""  # start the stage from this checkpoint's actor (e.g. best_median10)
 
 
 @dataclass(frozen=True)
@@ -383,6 +387,7 @@ def validate(obj, where: str = "") -> None:
         bad = sorted(set(obj.train) - allowed)
         _check(not bad, p + "train", f"unknown part(s) {bad}; allowed: {sorted(allowed)}")
         _check(obj.episodes >= 1, p + "episodes", "must be >= 1")
+        _check(obj.env_steps >= 0, p + "env_steps", "must be >= 0")
         _check(obj.cycle_every >= 1, p + "cycle_every", "must be >= 1")
         _check(not obj.cycle_policies or "policies" in obj.train, p + "cycle_policies",
                "cycling needs 'policies' in train")
@@ -393,6 +398,10 @@ def validate(obj, where: str = "") -> None:
         _check(obj.max_env_steps >= 0, p + "max_env_steps", "must be >= 0")
         names = [s.name for s in obj.stages]
         _check(len(set(names)) == len(names), p + "stages", f"stage names must be unique: {names}")
+        _check(not obj.stages[0].init_from, p + "stages[0].init_from",
+               "the first stage starts from scratch (init_from must be empty)")
+        _check(obj.ddpg.buffer_size >= obj.num_envs, p + "ddpg.buffer_size",
+               f"must hold at least one batch of transitions (num_envs = {obj.num_envs})")
 
 
 def replace(obj, **changes):

@@ -6,11 +6,26 @@ import os
 
 os.environ.setdefault("XLA_FLAGS", "--xla_force_host_platform_device_count=4")
 
+import tempfile  # noqa: E402
+from pathlib import Path  # noqa: E402
+
 import jax  # noqa: E402
 import jax.numpy as jnp  # noqa: E402
 import pytest  # noqa: E402
 
 from mjx_posture import make_env  # noqa: E402
+
+# Identical computations compiled by separate objects (a resumed Trainer, a CLI call in
+# the same process) load from this cache instead of compiling again.
+jax.config.update("jax_compilation_cache_dir", tempfile.mkdtemp(prefix="mjx_posture_xla_"))
+jax.config.update("jax_persistent_cache_min_compile_time_secs", 0.0)
+jax.config.update("jax_persistent_cache_min_entry_size_bytes", -1)
+
+# A tiny posture-task training run shared by the trainer, evaluation, plotting and
+# rendering tests.
+SMOKE_OVERRIDES = ["stages.0.episodes=16", "stages.1.episodes=8", "num_envs=4",
+                   "chunk_steps=20", "ddpg.buffer_size=2000", "ddpg.warmup_steps=40",
+                   "env.time_limit=3.0"]
 
 BATCH = 32  # envs in the shared batched rollout
 HORIZON = 300  # control steps (3 s) in the shared batched rollout
@@ -57,3 +72,15 @@ def batched(env):
         return jax.lax.scan(body, states, actions)
 
     return reset_with, rollout
+
+
+@pytest.fixture(scope="session")
+def smoke_run(tmp_path_factory):
+    """(run directory, config) of an uninterrupted tiny run of configs/smoke.yaml."""
+    from mjx_posture import config as C
+    from mjx_posture.train import Trainer
+
+    cfg = C.load(Path(__file__).parent.parent / "configs" / "smoke.yaml", SMOKE_OVERRIDES)
+    out = tmp_path_factory.mktemp("smoke_run")
+    Trainer(cfg, out, progress=False).run(checkpoint_every=1)
+    return out, cfg

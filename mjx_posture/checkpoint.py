@@ -1,0 +1,102 @@
+"""Orbax checkpoints of a run: ``<run>/checkpoints/<name>/`` (one orbax manager each).
+
+Policy checkpoints (``best_reward``, ``best_mean10``, ``best_median10``,
+``stage_<name>_end`` and their later-stage variants) hold ``{"actor": params,
+"normalizer": {...}}`` with a leading seed axis, plus JSON metadata; ``latest`` holds the
+whole training carry for ``--resume``. Orbax writes each save to a temporary directory
+and renames it when complete, so a killed run never leaves a half-written checkpoint.
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import jax
+import numpy as np
+import orbax.checkpoint as ocp
+
+FORMAT_VERSION = 1
+
+
+class CheckpointError(FileNotFoundError):
+    pass
+
+
+def _manager(directory: Path) -> ocp.CheckpointManager:
+    return ocp.CheckpointManager(directory.absolute(),
+                                 options=ocp.CheckpointManagerOptions(max_to_keep=1, create=True))
+
+
+def save(run_dir: Path, name: str, tree, meta: dict, step: int) -> None:
+    """Save ``tree`` (arrays) and ``meta`` (JSON) as checkpoint ``name``; waits for it."""
+    meta = dict(meta, format_version=FORMAT_VERSION, name=name)
+    mngr = _manager(Path(run_dir) / "checkpoints" / name)
+    latest = mngr.latest_step()
+    step = int(step) if latest is None else max(int(step), latest + 1)  # re-saves move on
+    mngr.save(step, args=ocp.args.Composite(state=ocp.args.StandardSave(tree),
+                                                 meta=ocp.args.JsonSave(meta)), force=True)
+    mngr.wait_until_finished()
+    mngr.close()
+
+
+def available(run_dir: Path) -> list[str]:
+    root = Path(run_dir) / "checkpoints"
+    if not root.is_dir():
+        return []
+    return sorted(p.name for p in root.iterdir()
+                  if p.is_dir() and _manager(p).latest_step() is not None)
+
+
+def load(run_dir: Path, name: str, target=None):
+    """(tree, meta) of checkpoint ``name``; ``target`` (same structure) restores types."""
+    path = Path(run_dir) / "checkpoints" / name
+    mngr = _manager(path) if path.is_dir() else None
+    step = mngr.latest_step() if mngr else None
+    if step is None:
+        have = available(run_dir)
+        raise CheckpointError(f"no checkpoint {name!r} in {Path(run_dir) / 'checkpoints'}; "
+                              f"available: {have or 'none'}")
+    restore = ocp.args.StandardRestore(target) if target is not None else ocp.args.StandardRestore()
+    out = mngr.restore(step, args=ocp.args.Composite(state=restore, meta=ocp.args.JsonRestore()))
+    mngr.close()
+    if out["meta"].get("format_version") != FORMAT_VERSION:
+        raise CheckpointError(f"{path}: format version {out['meta'].get('format_version')} "
+                              f"(this code reads {FORMAT_VERSION})")
+    return out["state"], out["meta"]
+
+
+def load_policy(run_dir: Path, name: str = "best_median10"):
+    """Load a policy checkpoint: (agent, actor params [seeds, ...], normaliser, config, meta).
+
+    ``agent.policy(jax.tree.map(lambda x: x[i], params), norm_i, obs)`` gives seed i's
+    deterministic action.
+    """
+    from mjx_posture import config as cfgmod
+    from mjx_posture.ddpg import Normalizer
+
+    run_dir = Path(run_dir)
+    cfg_path = run_dir / "config.yaml"
+    if not cfg_path.is_file():
+        raise CheckpointError(f"{run_dir} is not a training run (no config.yaml)")
+    cfg = cfgmod.load(cfg_path)
+    tree, meta = load(run_dir, name)
+    agent = make_agent(cfg)
+    norm = Normalizer(**{k: np.asarray(v) for k, v in tree["normalizer"].items()})
+    actor = jax.tree_util.tree_map(np.asarray, tree["actor"])
+    return agent, actor, norm, cfg, meta
+
+
+def make_agent(cfg):
+    from mjx_posture.ddpg import DDPG
+    from mjx_posture.env import ACTION_SIZE, OBS_GROUPS, OBS_SIZE
+
+    return DDPG(cfg.ddpg, cfg.network, OBS_GROUPS, OBS_SIZE, ACTION_SIZE)
+
+
+def write_json(path: Path, data) -> None:
+    """Atomic JSON write (temp file, then rename)."""
+    path = Path(path)
+    tmp = path.with_suffix(path.suffix + ".tmp")
+    tmp.write_text(json.dumps(data, indent=1))
+    tmp.replace(path)

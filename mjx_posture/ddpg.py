@@ -1,0 +1,160 @@
+"""Pure-functional DDPG with masked (freezable) updates.
+
+:class:`TrainState` holds online and target networks, Adam states and the observation
+normaliser; :class:`DDPG` holds the static parts (networks, optimizers, config) and
+exposes pure functions: ``init``, ``act``, ``update``. Targets bootstrap only through
+non-terminal transitions (a time-limit truncation is not terminal).
+"""
+
+from __future__ import annotations
+
+from typing import Mapping
+
+import flax.linen as nn
+import jax
+import jax.numpy as jnp
+import optax
+from flax import struct
+
+from mjx_posture import schedule
+from mjx_posture.config import DDPGConfig, NetworkConfig
+from mjx_posture.networks import Critic, ModularActor
+from mjx_posture.replay import Transition
+
+
+@struct.dataclass
+class Normalizer:
+    """Running mean and variance of observations (Chan et al. parallel update)."""
+
+    mean: jax.Array
+    var: jax.Array
+    count: jax.Array
+
+    @staticmethod
+    def create(size: int) -> "Normalizer":
+        return Normalizer(jnp.zeros(size), jnp.ones(size), jnp.zeros(()))
+
+    def update(self, batch: jax.Array) -> "Normalizer":
+        batch = batch.reshape(-1, batch.shape[-1])
+        n = jnp.asarray(batch.shape[0], jnp.float32)
+        b_mean = jnp.mean(batch, axis=0)
+        b_var = jnp.var(batch, axis=0)
+        tot = self.count + n
+        delta = b_mean - self.mean
+        mean = self.mean + delta * n / tot
+        m2 = self.var * self.count + b_var * n + delta ** 2 * self.count * n / tot
+        return Normalizer(mean, m2 / tot, tot)
+
+    def __call__(self, obs):
+        return jnp.clip((obs - self.mean) / jnp.sqrt(self.var + 1e-6), -10.0, 10.0)
+
+
+def identity_normalizer(size: int) -> Normalizer:
+    return Normalizer.create(size)
+
+
+@struct.dataclass
+class TrainState:
+    actor: dict
+    critic: dict
+    actor_target: dict
+    critic_target: dict
+    actor_opt: optax.OptState
+    critic_opt: optax.OptState
+    norm: Normalizer
+    updates: jax.Array  # gradient updates done (all stages)
+
+
+class DDPG:
+    """DDPG for an env with ``obs_groups`` (name -> slice) and ``action_size`` in [0, 1]."""
+
+    def __init__(self, cfg: DDPGConfig, net: NetworkConfig, obs_groups: Mapping[str, slice],
+                 obs_size: int, action_size: int):
+        self.cfg = cfg
+        self.net = net
+        self.obs_size = obs_size
+        self.action_size = action_size
+        self.actor = ModularActor(dict(obs_groups), action_size, net)
+        self.critic = Critic(net)
+        self.actor_tx = self._optimizer(cfg.actor_lr)
+        self.critic_tx = self._optimizer(cfg.critic_lr)
+
+    def _optimizer(self, lr):
+        adam = optax.adam(lr, b1=self.cfg.adam_b1, b2=self.cfg.adam_b2)
+        if self.cfg.max_grad_norm > 0:
+            return optax.chain(optax.clip_by_global_norm(self.cfg.max_grad_norm), adam)
+        return adam
+
+    # ------------------------------------------------------------------------ init
+    def init(self, key) -> TrainState:
+        ka, kc = jax.random.split(key)
+        obs = jnp.zeros((self.obs_size,))
+        act = jnp.zeros((self.action_size,))
+        actor = self.actor.init(ka, obs)["params"]
+        critic = self.critic.init(kc, obs, act)["params"]
+        return TrainState(actor, critic, actor, critic, self.actor_tx.init(actor),
+                          self.critic_tx.init(critic), Normalizer.create(self.obs_size),
+                          jnp.zeros((), jnp.int32))
+
+    # ---------------------------------------------------------------------- acting
+    def policy(self, actor_params, norm: Normalizer, obs, details: bool = False):
+        """Deterministic action(s) in [0, 1] for raw observation(s)."""
+        x = norm(obs) if self.net.normalize_obs else obs
+        return self.actor.apply({"params": actor_params}, x, return_details=details)
+
+    def explore(self, ts: TrainState, obs, noise, key, random_actions):
+        """Behaviour actions for a batch of observations, and the new noise state.
+
+        Gaussian: mu + sigma N(0, 1); OU: x <- x - theta x + sigma N(0, 1), mu + x. During
+        warm-up (``random_actions``) actions are uniform in [0, 1].
+        """
+        c = self.cfg
+        k_n, k_u = jax.random.split(key)
+        eps = jax.random.normal(k_n, noise.shape)
+        if c.noise == "ou":
+            noise = noise - c.ou_theta * noise + c.noise_sigma * eps
+        else:
+            noise = c.noise_sigma * eps
+        mu = self.policy(ts.actor, ts.norm, obs)
+        a = jnp.clip(mu + noise, 0.0, 1.0)
+        uniform = jax.random.uniform(k_u, a.shape)
+        return jnp.where(random_actions, uniform, a), noise
+
+    # ---------------------------------------------------------------------- update
+    def _q(self, critic_params, norm, obs, act):
+        x = norm(obs) if self.net.normalize_obs else obs
+        return self.critic.apply({"params": critic_params}, x, act)
+
+    def update(self, ts: TrainState, batch: Transition, spec: schedule.StageSpec, active):
+        """One critic + one actor gradient step (masked by the stage), soft targets."""
+        c = self.cfg
+        next_a = self.policy(ts.actor_target, ts.norm, batch.next_obs)
+        q_next = self._q(ts.critic_target, ts.norm, batch.next_obs, next_a)
+        target = batch.reward + c.gamma * (1.0 - batch.terminal) * q_next
+        target = jax.lax.stop_gradient(target)
+
+        def critic_loss(p):
+            q = self._q(p, ts.norm, batch.obs, batch.action)
+            return jnp.mean((q - target) ** 2), q
+
+        (c_loss, q), c_grad = jax.value_and_grad(critic_loss, has_aux=True)(ts.critic)
+        c_upd, c_opt = self.critic_tx.update(c_grad, ts.critic_opt, ts.critic)
+        c_mask = schedule.critic_mask(ts.critic, spec)
+        critic = schedule.keep_frozen(optax.apply_updates(ts.critic, c_upd), ts.critic, c_mask)
+        critic_opt = schedule.keep_frozen_opt_state(c_opt, ts.critic_opt, c_mask, ts.critic)
+
+        def actor_loss(p):
+            a = self.policy(p, ts.norm, batch.obs)
+            return -jnp.mean(self._q(critic, ts.norm, batch.obs, a))
+
+        a_loss, a_grad = jax.value_and_grad(actor_loss)(ts.actor)
+        a_upd, a_opt = self.actor_tx.update(a_grad, ts.actor_opt, ts.actor)
+        a_mask = schedule.actor_mask(ts.actor, spec, active)
+        actor = schedule.keep_frozen(optax.apply_updates(ts.actor, a_upd), ts.actor, a_mask)
+        actor_opt = schedule.keep_frozen_opt_state(a_opt, ts.actor_opt, a_mask, ts.actor)
+
+        soft = lambda t, o: optax.incremental_update(o, t, c.tau)  # noqa: E731
+        new = ts.replace(actor=actor, critic=critic, actor_target=soft(ts.actor_target, actor),
+                         critic_target=soft(ts.critic_target, critic), actor_opt=actor_opt,
+                         critic_opt=critic_opt, updates=ts.updates + 1)
+        return new, dict(critic_loss=c_loss, actor_loss=a_loss, q_mean=jnp.mean(q))

@@ -1,0 +1,138 @@
+"""Modular actor and critic (Flax linen).
+
+Actor (the paper's multi-policy agent):
+
+* one **observer** per observation group (group -> 64 -> 64 -> 64, tanh), concatenated
+  (6 x 64 = 384 for the posture task);
+* K **sub-policies** (384 -> 256 tanh -> A linear), ``policy_0`` ... ``policy_{K-1}``;
+* a **coordinator** (384 -> 256 tanh -> softmax over K; with ``per_muscle_coordination``
+  a softmax over K for each of the A outputs) whose weights mix the sub-policy outputs;
+* a **PTanh** output layer mapping each mixed output z to [0, 1]:
+  ``a = (1 + tanh(k (z - x0) / 2)) / 2``, i.e. sigmoid(k (z - x0)), with per-muscle slope
+  ``k = sigmoid(W_k z + b_k) + k_min`` and shift ``x0 = W_x0 z + b_x0`` computed by two
+  linear branches, as in the authors' own ``ActionMapper`` (see the paper notes); with
+  ``ptanh_state_dependent=False`` k and x0 are free per-muscle parameters instead.
+
+Parameter tree top-level names (a contract other code relies on): ``observer_<group>``,
+``policy_<k>``, ``coordinator``, ``ptanh``; the critic's is ``critic``.
+
+Critic: [obs, action] -> 256 -> 256 -> 256 -> 1 (ReLU).
+"""
+
+from __future__ import annotations
+
+from typing import Mapping, Sequence
+
+import flax.linen as nn
+import jax
+import jax.numpy as jnp
+
+from mjx_posture.config import NetworkConfig
+
+
+class MLP(nn.Module):
+    sizes: Sequence[int]
+    activation: str = "tanh"
+    final_activation: bool = True
+
+    @nn.compact
+    def __call__(self, x):
+        act = {"tanh": jnp.tanh, "relu": nn.relu}[self.activation]
+        for i, size in enumerate(self.sizes):
+            x = nn.Dense(size, name=f"dense_{i}")(x)
+            if i < len(self.sizes) - 1 or self.final_activation:
+                x = act(x)
+        return x
+
+
+class PTanh(nn.Module):
+    """Parameterised tanh to [0, 1] with per-output slope and shift."""
+
+    features: int
+    k_min: float = 0.25
+    state_dependent: bool = True
+
+    @nn.compact
+    def __call__(self, z):
+        if self.state_dependent:
+            k = nn.sigmoid(nn.Dense(self.features, name="k")(z)) + self.k_min
+            x0 = nn.Dense(self.features, name="x0")(z)
+        else:
+            k = nn.sigmoid(self.param("k_logit", nn.initializers.zeros, (self.features,))) + self.k_min
+            x0 = self.param("x0", nn.initializers.zeros, (self.features,))
+        return 0.5 * (1.0 + jnp.tanh(0.5 * k * (z - x0)))
+
+
+class ModularActor(nn.Module):
+    """The multi-policy actor; ``obs_groups`` maps group name -> slice of the observation."""
+
+    obs_groups: Mapping[str, slice]
+    action_size: int
+    config: NetworkConfig = NetworkConfig()
+
+    def setup(self):
+        c = self.config
+        self.observers = {g: MLP(tuple(c.observer_sizes), name=f"observer_{g}")
+                          for g in self.obs_groups}
+        self.policies = [MLP((c.policy_hidden, self.action_size), final_activation=False,
+                             name=f"policy_{k}") for k in range(c.num_policies)]
+        n_out = c.num_policies * (self.action_size if c.per_muscle_coordination else 1)
+        self.coordinator = MLP((c.coordinator_hidden, n_out), final_activation=False,
+                               name="coordinator")
+        self.ptanh = PTanh(self.action_size, c.ptanh_k_min, c.ptanh_state_dependent, name="ptanh")
+
+    def features(self, obs):
+        return jnp.concatenate([self.observers[g](obs[..., s]) for g, s in self.obs_groups.items()],
+                               axis=-1)
+
+    def weights(self, h):
+        """Coordinator weights: (..., K) or, per muscle, (..., K, A); they sum to 1 over K."""
+        logits = self.coordinator(h)
+        if self.config.per_muscle_coordination:
+            logits = logits.reshape(logits.shape[:-1] + (self.config.num_policies, self.action_size))
+            return jax.nn.softmax(logits, axis=-2)
+        return jax.nn.softmax(logits, axis=-1)
+
+    def __call__(self, obs, return_details: bool = False):
+        h = self.features(obs)
+        outs = jnp.stack([p(h) for p in self.policies], axis=-2)  # (..., K, A)
+        w = self.weights(h)
+        if self.config.per_muscle_coordination:
+            z = jnp.sum(w * outs, axis=-2)
+        else:
+            z = jnp.einsum("...k,...ka->...a", w, outs)
+        action = self.ptanh(z)
+        if return_details:
+            return action, dict(weights=w, policy_outputs=outs, mixed=z)
+        return action
+
+
+class Critic(nn.Module):
+    """Q(s, a); its parameters live under the top-level name ``critic``."""
+
+    config: NetworkConfig = NetworkConfig()
+
+    @nn.compact
+    def __call__(self, obs, action):
+        x = jnp.concatenate([obs, action], axis=-1)
+        q = MLP(tuple(self.config.critic_sizes) + (1,), activation="relu",
+                final_activation=False, name="critic")(x)
+        return q[..., 0]
+
+
+ACTOR_PARTS = ("observers", "policies", "coordinator", "ptanh")
+
+
+def actor_part(name: str) -> str:
+    """Which trainable part a top-level actor parameter name belongs to."""
+    if name.startswith("observer_"):
+        return "observers"
+    if name.startswith("policy_"):
+        return "policies"
+    if name in ("coordinator", "ptanh"):
+        return name
+    raise KeyError(f"unknown actor parameter group {name!r}")
+
+
+def num_params(params) -> int:
+    return int(sum(x.size for x in jax.tree_util.tree_leaves(params)))

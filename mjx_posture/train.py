@@ -1,0 +1,637 @@
+"""Train multi-policy DDPG agents: ``python -m mjx_posture.train``.
+
+    python -m mjx_posture.train [--config configs/X.yaml] [--out runs/NAME]
+                                [--set key=value ...] [--seeds N] [--resume]
+
+One compiled program does the training: a ``lax.scan`` over ``chunk_steps`` iterations,
+each (1) acting in ``num_envs`` environments with exploration noise, (2) stepping them
+(auto-reset), (3) writing the transitions to the device replay buffer and (4) doing
+``updates_per_step`` masked DDPG updates; ``num_seeds`` agents run side by side under
+``vmap``. The host syncs only between chunks: progress bar, ``metrics.csv``, stage
+changes, checkpoints.
+
+Counting with many envs: an *env step* is one 0.01 s step of one environment, so an
+iteration adds ``num_envs`` env steps; an *episode* is one finished episode of any env
+(a fall or the time limit). Stage budgets (``episodes``, optional ``env_steps``) are
+per seed and checked at chunk boundaries: a stage ends at the first chunk boundary
+after its budget is spent.
+
+Checkpoints (``<out>/checkpoints/<name>/``, orbax, leading seed axis): the paper's
+selection rules are evaluated at every episode end inside the compiled loop, which
+keeps a device copy of the actor at each best point: ``best_reward`` (best single
+episode return), ``best_mean10`` / ``best_median10`` (best mean / median of the last 10
+episodes) in a ``stage1``-rule stage; ``<stage>_best_reward`` in a ``reward``-rule
+stage; ``stage_<name>_end`` when a stage ends; ``latest`` (everything, for
+``--resume``) every ``checkpoint_every`` chunks and at the end.
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import dataclasses
+import json
+import os
+import sys
+import time
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+METRIC_FIELDS = ("chunk", "seed", "stage", "env_steps", "episodes", "updates", "wall_s",
+                 "env_steps_per_s", "updates_per_s", "episode_return_mean", "episode_return_max",
+                 "standing_time_mean", "standing_time_max", "critic_loss", "actor_loss", "q_mean",
+                 "active_policy", "best_reward", "best_mean10", "best_median10", "nonfinite")
+TIMING_FIELDS = ("wall_s", "env_steps_per_s", "updates_per_s")
+
+
+def _jax():
+    import jax
+
+    return jax
+
+
+# ============================================================================ device side
+def build(cfg, env=None):
+    """Build (env, agent, init_fn, chunk_fn) for a TrainConfig; ``env`` overrides the
+    posture env (any object with the same interface, e.g. :class:`toy_env.PointReach`)."""
+    import jax
+    import jax.numpy as jnp
+    from flax import struct
+
+    from mjx_posture import replay, schedule
+    from mjx_posture.ddpg import DDPG, Normalizer
+    from mjx_posture.env import make_env
+
+    if env is None:
+        env = make_env(cfg.env, auto_reset=True)
+        obs_groups = __import__("mjx_posture.env", fromlist=["OBS_GROUPS"]).OBS_GROUPS
+    else:
+        obs_groups = env.obs_groups
+    agent = DDPG(cfg.ddpg, cfg.network, obs_groups, env.observation_size, env.action_size)
+    n_env = cfg.num_envs
+    K = cfg.network.num_policies
+    U = cfg.ddpg.updates_per_step
+    bs = cfg.ddpg.batch_size
+    vstep = jax.vmap(env.step)
+    vreset = jax.vmap(env.reset)
+    neg = jnp.asarray(-jnp.inf, jnp.float32)
+
+    @struct.dataclass
+    class Best:
+        value: Any
+        actor: Any
+        norm: Any
+        episode: Any
+        env_steps: Any
+
+    @struct.dataclass
+    class Carry:
+        ts: Any
+        env: Any
+        buffer: Any
+        noise: Any
+        key: Any
+        iterations: Any  # env steps per env, all stages
+        stage_updates: Any
+        episodes: Any  # finished episodes, all stages
+        ring: Any  # last 10 episode returns
+        best: Any  # dict name -> Best
+        halted: Any  # non-finite physics was seen: no more learning from this seed
+
+    def init(key):
+        k_agent, k_env, k_loop = jax.random.split(key, 3)
+        ts = agent.init(k_agent)
+        env_state = vreset(jax.random.split(k_env, n_env))
+
+        def fresh_best():
+            return Best(neg, ts.actor, ts.norm, jnp.zeros((), jnp.int32), jnp.zeros((), jnp.int32))
+
+        return Carry(ts=ts, env=env_state,
+                     buffer=replay.init(cfg.ddpg.buffer_size, env.observation_size, env.action_size),
+                     noise=jnp.zeros((n_env, env.action_size)), key=k_loop,
+                     iterations=jnp.zeros((), jnp.int32), stage_updates=jnp.zeros((), jnp.int32),
+                     episodes=jnp.zeros((), jnp.int32), ring=jnp.full((10,), neg),
+                     best={n: fresh_best() for n in ("reward", "mean10", "median10")},
+                     halted=jnp.zeros((), bool))
+
+    def reset_best(carry):
+        """New stage: forget the best points and the episode window."""
+        best = {n: b.replace(value=neg) for n, b in carry.best.items()}
+        return carry.replace(best=best, ring=jnp.full((10,), neg),
+                             stage_updates=jnp.zeros((), jnp.int32))
+
+    def track(carry, done, ret, ts, enabled):
+        n_done = jnp.sum(done.astype(jnp.int32))
+        order = jnp.cumsum(done.astype(jnp.int32)) - 1
+        keep = done & (order >= n_done - 10)
+        pos = jnp.where(keep, (carry.episodes + order) % 10, 10)
+        ring = carry.ring.at[pos].set(ret, mode="drop")
+        episodes = carry.episodes + n_done
+        any_done = n_done > 0
+        full = episodes >= 10
+        values = dict(reward=jnp.max(jnp.where(done, ret, neg)),
+                      mean10=jnp.where(full, jnp.mean(ring), neg),
+                      median10=jnp.where(full, jnp.median(ring), neg))
+        best = {}
+        for name, b in carry.best.items():
+            better = enabled & any_done & (values[name] > b.value)
+            cand = Best(values[name], ts.actor, ts.norm, episodes, carry.iterations * n_env)
+            best[name] = jax.tree_util.tree_map(lambda x, y: jnp.where(better, x, y), cand, b)
+        return ring, episodes, best
+
+    def iteration(carry, spec):
+        key, k_act, k_upd = jax.random.split(carry.key, 3)
+        ts = carry.ts
+        obs = carry.env.obs
+        warm = carry.iterations * n_env < cfg.ddpg.warmup_steps
+        action, noise = agent.explore(ts, obs, carry.noise, k_act, warm)
+        env_state = vstep(carry.env, action)
+        done = env_state.done > 0.5
+        trans = replay.Transition(obs, action, env_state.reward, env_state.info["final_obs"],
+                                  env_state.info["terminated"])
+        # Non-finite physics must never reach the learner: stop learning at once (the
+        # host raises at the end of the chunk).
+        finite = (jnp.all(jnp.isfinite(trans.obs)) & jnp.all(jnp.isfinite(trans.next_obs))
+                  & jnp.all(jnp.isfinite(trans.reward)))
+        halted = carry.halted | ~finite
+        trans = jax.tree_util.tree_map(lambda x: jnp.where(halted, jnp.zeros_like(x), x), trans)
+        buffer = replay.insert(carry.buffer, trans)
+        learn = spec.enabled & ~halted
+        if cfg.network.normalize_obs:
+            ts = ts.replace(norm=jax.tree_util.tree_map(
+                lambda a, b: jnp.where(learn, a, b), ts.norm.update(trans.obs), ts.norm))
+        noise = jnp.where(done[:, None], 0.0, noise)
+        can_update = (buffer.size >= bs) & ~warm & learn
+
+        def do_updates(ts):
+            def one(i, c):
+                ts, k, acc = c
+                k, ks = jax.random.split(k)
+                active = schedule.active_policy(spec, carry.stage_updates + i, K)
+                ts, m = agent.update(ts, replay.sample(buffer, ks, bs), spec, active)
+                return ts, k, jax.tree_util.tree_map(jnp.add, acc, m)
+
+            zero = dict(critic_loss=jnp.zeros(()), actor_loss=jnp.zeros(()), q_mean=jnp.zeros(()))
+            ts, _, acc = jax.lax.fori_loop(0, U, one, (ts, k_upd, zero))
+            return ts, acc
+
+        def skip(ts):
+            return ts, dict(critic_loss=jnp.zeros(()), actor_loss=jnp.zeros(()), q_mean=jnp.zeros(()))
+
+        ts, losses = jax.lax.cond(can_update, do_updates, skip, ts)
+        n_upd = U * can_update.astype(jnp.int32)
+        ret = env_state.metrics["episode_return"]
+        standing = env_state.metrics["standing_time"]
+        carry = carry.replace(ts=ts, env=env_state, buffer=buffer, noise=noise, key=key,
+                              iterations=carry.iterations + 1,
+                              stage_updates=carry.stage_updates + n_upd, halted=halted)
+        ring, episodes, best = track(carry, done, ret, ts, learn)
+        carry = carry.replace(ring=ring, episodes=episodes, best=best)
+        stats = dict(
+            episodes=jnp.sum(done.astype(jnp.int32)),
+            return_sum=jnp.sum(jnp.where(done, ret, 0.0)),
+            return_max=jnp.max(jnp.where(done, ret, neg)),
+            standing_sum=jnp.sum(jnp.where(done, standing, 0.0)),
+            standing_max=jnp.max(jnp.where(done, standing, 0.0)),
+            updates=n_upd, critic_loss=losses["critic_loss"], actor_loss=losses["actor_loss"],
+            q_mean=losses["q_mean"],
+            nonfinite=halted.astype(jnp.int32),
+        )
+        return carry, stats
+
+    def chunk(carry, spec):
+        carry, stats = jax.lax.scan(lambda c, _: iteration(c, spec), carry, None,
+                                    length=cfg.chunk_steps)
+        summed = {k: jnp.sum(v) for k, v in stats.items() if k not in ("return_max", "standing_max", "nonfinite")}
+        summed["return_max"] = jnp.max(stats["return_max"])
+        summed["standing_max"] = jnp.max(stats["standing_max"])
+        summed["nonfinite"] = jnp.max(stats["nonfinite"])
+        summed["active_policy"] = schedule.active_policy(spec, carry.stage_updates, K)
+        summed["iterations"] = carry.iterations
+        summed["total_episodes"] = carry.episodes
+        summed["total_updates"] = carry.ts.updates
+        for name, b in carry.best.items():
+            summed[f"best_{name}"] = b.value
+            summed[f"best_{name}_episode"] = b.episode
+        return carry, summed
+
+    return env, agent, init, chunk, reset_best
+
+
+# ============================================================================== host side
+class Trainer:
+    """Drives the compiled chunks: stages, checkpoints, metrics, progress, resume."""
+
+    def __init__(self, cfg, out: Path, env=None, progress: bool = True):
+        import jax
+        import jax.numpy as jnp
+
+        from mjx_posture import schedule
+
+        self.cfg = cfg
+        self.out = Path(out)
+        self.progress = progress
+        self.env, self.agent, init, chunk, reset_best = build(cfg, env)
+        S = cfg.num_seeds
+        keys = jax.vmap(lambda i: jax.random.fold_in(jax.random.PRNGKey(cfg.seed), i))(jnp.arange(S))
+        self._init = jax.jit(jax.vmap(init))
+        self._keys = keys
+        self._chunk = jax.jit(jax.vmap(chunk), donate_argnums=0)
+        self._compiled = None
+        self._reset_best = jax.jit(jax.vmap(reset_best))
+        self.specs = [schedule.StageSpec.from_config(s) for s in cfg.stages]
+        self.done_spec = schedule.StageSpec.from_config(cfg.stages[-1], enabled=False)
+        self.stage_idx = [0] * S
+        self.stage_start_episodes = [0] * S
+        self.stage_start_steps = [0] * S
+        self.finished = [False] * S
+        self.chunk_index = 0
+        self.saved_best = {}  # checkpoint name -> per-seed episode index last saved
+        self.stage_end_trees = {}  # checkpoint name -> per-seed numpy trees (or None)
+        self.compile_s = None
+
+    # ----------------------------------------------------------------- utilities
+    def spec_batch(self):
+        import jax
+        import jax.numpy as jnp
+
+        rows = [self.done_spec if fin else self.specs[i]
+                for i, fin in zip(self.stage_idx, self.finished)]
+        return jax.tree_util.tree_map(lambda *x: jnp.stack(x), *rows)
+
+
+    def _policy_tree(self, best_or_ts, seed=None):
+        import jax
+
+        t = dict(actor=best_or_ts.actor,
+                 normalizer=dict(mean=best_or_ts.norm.mean, var=best_or_ts.norm.var,
+                                 count=best_or_ts.norm.count))
+        t = jax.device_get(t)
+        if seed is not None:
+            t = jax.tree_util.tree_map(lambda x: x[seed], t)
+        return t
+
+    def _meta(self, **kw):
+        from mjx_posture import config as cfgmod
+
+        return dict(kw, num_seeds=self.cfg.num_seeds, run=self.cfg.name,
+                    config=cfgmod.to_dict(self.cfg))
+
+    def _stage_prefix(self, stage_i):
+        return "" if stage_i == 0 else f"{self.cfg.stages[stage_i].name}_"
+
+    # ------------------------------------------------------------------ checkpoints
+    def save_latest(self, carry):
+        import jax
+
+        from mjx_posture import checkpoint as ck
+
+        leaves = jax.tree_util.tree_leaves(jax.device_get(carry))
+        # Orbax cannot store empty arrays (MJX keeps some, e.g. constraint rows of a
+        # contact-free model); they are rebuilt from the template on restore.
+        tree = {f"leaf_{i:04d}": np.asarray(x) for i, x in enumerate(leaves) if np.size(x)}
+        host = dict(chunk_index=self.chunk_index, stage_idx=self.stage_idx,
+                    stage_start_episodes=self.stage_start_episodes,
+                    stage_start_steps=self.stage_start_steps, finished=self.finished,
+                    saved_best={k: v for k, v in self.saved_best.items()})
+        ck.save(self.out, "latest", tree, self._meta(host=host), step=self.chunk_index)
+
+    def restore_latest(self, template):
+        import jax
+
+        from mjx_posture import checkpoint as ck
+
+        leaves, treedef = jax.tree_util.tree_flatten(jax.device_get(template))
+        target = {f"leaf_{i:04d}": np.asarray(x) for i, x in enumerate(leaves) if np.size(x)}
+        tree, meta = ck.load(self.out, "latest", target)
+        restored = [tree.get(f"leaf_{i:04d}", x) for i, x in enumerate(leaves)]
+        carry = jax.tree_util.tree_unflatten(treedef, [jax.numpy.asarray(x) for x in restored])
+        h = meta["host"]
+        self.chunk_index = h["chunk_index"]
+        self.stage_idx = h["stage_idx"]
+        self.stage_start_episodes = h["stage_start_episodes"]
+        self.stage_start_steps = h["stage_start_steps"]
+        self.finished = h["finished"]
+        self.saved_best = {k: list(v) for k, v in h["saved_best"].items()}
+        for name in ck.available(self.out):
+            if name.startswith("stage_") and name.endswith("_end"):
+                t, m = ck.load(self.out, name)
+                self.stage_end_trees[name] = (t, m)
+        return carry
+
+    def save_bests(self, carry, stats):
+        """Write best_* checkpoints whose episode index moved since the last save."""
+        from mjx_posture import checkpoint as ck
+
+        S = self.cfg.num_seeds
+        groups = {}
+        for s in range(S):
+            st = min(self.stage_idx[s], len(self.cfg.stages) - 1)
+            rule = self.cfg.stages[st].selection
+            names = ("reward", "mean10", "median10") if rule == "stage1" else ("reward",)
+            for n in names:
+                groups.setdefault(self._stage_prefix(st) + f"best_{n}", (st, n))
+        for ck_name, (st, n) in groups.items():
+            episodes = [int(x) for x in np.asarray(stats[f"best_{n}_episode"])]
+            values = [float(x) for x in np.asarray(stats[f"best_{n}"])]
+            prev = self.saved_best.get(ck_name)
+            if prev == episodes or all(np.isneginf(values)):
+                continue
+            tree = self._policy_tree(carry.best[n])
+            ck.save(self.out, ck_name, tree,
+                    self._meta(rule=n, stage=self.cfg.stages[st].name, value=values,
+                               episode=episodes),
+                    step=self.chunk_index)
+            self.saved_best[ck_name] = episodes
+
+    def save_stage_end(self, carry, seed, stage_i):
+        """``stage_<name>_end`` with a slot per seed (seeds finish stages at different times)."""
+        import jax
+
+        from mjx_posture import checkpoint as ck
+
+        name = f"stage_{self.cfg.stages[stage_i].name}_end"
+        tree = self._policy_tree(carry.ts)
+        old = self.stage_end_trees.get(name)
+        S = self.cfg.num_seeds
+        merged, meta = old if old is not None else (tree, dict(seed_done=[False] * S, env_steps=[0] * S))
+        done, env_steps = list(meta["seed_done"]), list(meta["env_steps"])
+        merged = jax.tree_util.tree_map(
+            lambda a, b: np.concatenate([np.asarray(a[:seed]), np.asarray(b[seed:seed + 1]),
+                                         np.asarray(a[seed + 1:])]), merged, tree)
+        done[seed] = True
+        env_steps[seed] = int(np.asarray(carry.iterations)[seed]) * self.cfg.num_envs
+        meta = self._meta(stage=self.cfg.stages[stage_i].name, seed_done=done, env_steps=env_steps)
+        ck.save(self.out, name, merged, meta, step=self.chunk_index)
+        self.stage_end_trees[name] = (merged, meta)
+
+    def load_into(self, carry, seed, name):
+        """Replace seed ``seed``'s actor (and normaliser) with checkpoint ``name``'s."""
+        import jax
+        import jax.numpy as jnp
+
+        from mjx_posture import checkpoint as ck
+
+        tree, _ = ck.load(self.out, name)
+        ts = carry.ts
+        actor = jax.tree_util.tree_map(lambda cur, new: cur.at[seed].set(jnp.asarray(new[seed])),
+                                       ts.actor, tree["actor"])
+        n = tree["normalizer"]
+        norm = ts.norm.replace(mean=ts.norm.mean.at[seed].set(jnp.asarray(n["mean"][seed])),
+                               var=ts.norm.var.at[seed].set(jnp.asarray(n["var"][seed])),
+                               count=ts.norm.count.at[seed].set(jnp.asarray(n["count"][seed])))
+        return carry.replace(ts=ts.replace(actor=actor, norm=norm))
+
+    # ---------------------------------------------------------------------- stages
+    def advance_stages(self, carry, stats):
+        S = self.cfg.num_seeds
+        reset = np.zeros(S, bool)
+        eps = np.asarray(stats["total_episodes"])
+        steps = np.asarray(stats["iterations"]) * self.cfg.num_envs
+        for s in range(S):
+            if self.finished[s]:
+                continue
+            st = self.stage_idx[s]
+            stage = self.cfg.stages[st]
+            over = eps[s] - self.stage_start_episodes[s] >= stage.episodes
+            if stage.env_steps:
+                over |= steps[s] - self.stage_start_steps[s] >= stage.env_steps
+            if self.cfg.max_env_steps and steps[s] >= self.cfg.max_env_steps:
+                self.save_stage_end(carry, s, st)
+                self.finished[s] = True
+                continue
+            if not over:
+                continue
+            self.save_stage_end(carry, s, st)
+            if st + 1 >= len(self.cfg.stages):
+                self.finished[s] = True
+                continue
+            self.stage_idx[s] = st + 1
+            self.stage_start_episodes[s] = int(eps[s])
+            self.stage_start_steps[s] = int(steps[s])
+            reset[s] = True
+            nxt = self.cfg.stages[st + 1]
+            if nxt.init_from:
+                carry = self.load_into(carry, s, nxt.init_from)
+        if reset.any():
+            import jax
+            import jax.numpy as jnp
+
+            fresh = self._reset_best(carry)
+            mask = jnp.asarray(reset)
+            carry = jax.tree_util.tree_map(
+                lambda a, b: jnp.where(mask.reshape((-1,) + (1,) * (a.ndim - 1)), a, b), fresh, carry)
+        return carry
+
+    # ---------------------------------------------------------------------- metrics
+    def metric_rows(self, stats, wall, d_steps, d_updates):
+        rows = []
+        for s in range(self.cfg.num_seeds):
+            g = lambda k: np.asarray(stats[k])[s]  # noqa: E731
+            n_ep = int(g("episodes"))
+            n_up = int(g("updates"))
+            rows.append(dict(
+                chunk=self.chunk_index, seed=s, stage=self.cfg.stages[min(self.stage_idx[s], len(self.cfg.stages) - 1)].name,
+                env_steps=int(g("iterations")) * self.cfg.num_envs, episodes=int(g("total_episodes")),
+                updates=int(g("total_updates")), wall_s=round(wall, 4),
+                env_steps_per_s=round(d_steps / max(wall, 1e-9), 1),
+                updates_per_s=round(d_updates / max(wall, 1e-9), 1),
+                episode_return_mean=float(g("return_sum")) / n_ep if n_ep else "",
+                episode_return_max=float(g("return_max")) if n_ep else "",
+                standing_time_mean=float(g("standing_sum")) / n_ep if n_ep else "",
+                standing_time_max=float(g("standing_max")) if n_ep else "",
+                critic_loss=float(g("critic_loss")) / n_up if n_up else "",
+                actor_loss=float(g("actor_loss")) / n_up if n_up else "",
+                q_mean=float(g("q_mean")) / n_up if n_up else "",
+                active_policy=int(g("active_policy")),
+                best_reward=float(g("best_reward")), best_mean10=float(g("best_mean10")),
+                best_median10=float(g("best_median10")), nonfinite=int(g("nonfinite"))))
+        return rows
+
+    # ------------------------------------------------------------------------- run
+    def run(self, resume: bool = False, stop_after_chunks: int | None = None,
+            checkpoint_every: int = 10):
+        """Train until every seed finished its stages (or ``stop_after_chunks``, which
+        stops abruptly as a kill would, for tests)."""
+        import jax
+
+        from mjx_posture import config as cfgmod
+
+        self.out.mkdir(parents=True, exist_ok=True)
+        metrics_path = self.out / "metrics.csv"
+        carry = self._init(self._keys)
+        if resume:
+            carry = self.restore_latest(carry)
+            self._truncate_metrics(metrics_path)
+        else:
+            cfgmod.dump(self.cfg, self.out / "config.yaml")
+            with metrics_path.open("w", newline="") as f:
+                csv.DictWriter(f, METRIC_FIELDS).writeheader()
+        total_eps = sum(s.episodes for s in self.cfg.stages) * self.cfg.num_seeds
+        bar = _progress(total_eps, self.progress)
+        t_lower = time.perf_counter()
+        if self._compiled is None:
+            self._compiled = self._chunk.lower(carry, self.spec_batch()).compile()
+        self.compile_s = time.perf_counter() - t_lower
+        if self.progress:
+            print(f"compiled the training chunk in {self.compile_s:.1f} s", file=sys.stderr)
+        chunks_run = 0
+        while not all(self.finished):
+            t0 = time.perf_counter()
+            before = (carry.iterations, carry.ts.updates)
+            d_iters0 = np.asarray(jax.device_get(before[0])).sum()
+            d_upd0 = np.asarray(jax.device_get(before[1])).sum()
+            carry, stats = self._compiled(carry, self.spec_batch())
+            stats = jax.device_get(stats)
+            wall = time.perf_counter() - t0
+            self.chunk_index += 1
+            if np.max(stats["nonfinite"]) > 0:
+                self.save_latest(carry)
+                raise FloatingPointError(
+                    f"non-finite physics in chunk {self.chunk_index} (seeds "
+                    f"{np.nonzero(stats['nonfinite'])[0].tolist()}): the simulation produced "
+                    "NaN/inf; nothing was fed to the learner after it. The state is in "
+                    "checkpoints/latest for inspection.")
+            d_steps = (np.asarray(stats["iterations"]).sum() - d_iters0) * self.cfg.num_envs
+            d_upd = np.asarray(stats["total_updates"]).sum() - d_upd0
+            rows = self.metric_rows(stats, wall, d_steps, d_upd)
+            with metrics_path.open("a", newline="") as f:
+                w = csv.DictWriter(f, METRIC_FIELDS)
+                for r in rows:
+                    w.writerow(r)
+            self.save_bests(carry, stats)
+            carry = self.advance_stages(carry, stats)
+            if bar is not None:
+                bar.n = min(int(np.asarray(stats["total_episodes"]).sum()), total_eps)
+                bar.set_postfix_str(_postfix(rows), refresh=True)
+            chunks_run += 1
+            if stop_after_chunks is not None and chunks_run >= stop_after_chunks:
+                return carry  # as if killed: nothing more is written
+            if self.chunk_index % checkpoint_every == 0 or all(self.finished):
+                self.save_latest(carry)
+        if bar is not None:
+            bar.close()
+        return carry
+
+    def _truncate_metrics(self, path: Path):
+        """Drop rows written after the checkpoint we resume from."""
+        if not path.is_file():
+            return
+        with path.open() as f:
+            rows = list(csv.DictReader(f))
+        keep = [r for r in rows if int(r["chunk"]) <= self.chunk_index]
+        with path.open("w", newline="") as f:
+            w = csv.DictWriter(f, METRIC_FIELDS)
+            w.writeheader()
+            w.writerows(keep)
+
+
+def _progress(total, enabled):
+    if not enabled:
+        return None
+    from tqdm import tqdm
+
+    return tqdm(total=total, unit="ep", dynamic_ncols=True, smoothing=0.1)
+
+
+def _postfix(rows):
+    r = rows[0]
+    parts = [f"stage={r['stage']}"]
+    if r["episode_return_mean"] != "":
+        parts.append(f"R={r['episode_return_mean']:.2f}")
+        parts.append(f"T={r['standing_time_mean']:.2f}s")
+        parts.append(f"Tmax={r['standing_time_max']:.2f}s")
+    if r["active_policy"] >= 0:
+        parts.append(f"policy={r['active_policy']}")
+    parts.append(f"upd/s={r['updates_per_s']:.0f}")
+    parts.append(f"steps/s={r['env_steps_per_s']:.0f}")
+    return " ".join(parts)
+
+
+# ================================================================================== CLI
+SMOKE_YAML = Path(__file__).resolve().parent.parent / "configs" / "smoke.yaml"
+
+
+def parse_args(argv=None):
+    ap = argparse.ArgumentParser(
+        prog="python -m mjx_posture.train", description=__doc__,
+        formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--config", type=Path,
+                    help="YAML TrainConfig (default: the built-in CPU-friendly smoke config); "
+                         "keys missing from the file take the defaults of mjx_posture/config.py")
+    ap.add_argument("--out", type=Path, help="run directory (default: runs/<config name>)")
+    ap.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE",
+                    help="override a config value, e.g. --set ddpg.batch_size=256 "
+                         "--set env.obs_noise='{uniform: [0, 0.05]}' --set stages.0.episodes=10")
+    ap.add_argument("--seeds", type=int, help="train N independent agents in one program")
+    ap.add_argument("--resume", action="store_true", help="continue a killed run from checkpoints/latest")
+    ap.add_argument("--checkpoint-every", type=int, default=10, metavar="CHUNKS",
+                    help="write checkpoints/latest every this many chunks (default 10)")
+    ap.add_argument("--no-progress", action="store_true", help="no progress bar")
+    ap.add_argument("--no-compile-cache", action="store_true",
+                    help="do not use the persistent XLA compilation cache (~/.cache/mjx_posture)")
+    ap.add_argument("--print-config", action="store_true", help="print the resolved config and exit")
+    return ap.parse_args(argv)
+
+
+def resolve_config(args):
+    from mjx_posture import config as cfgmod
+
+    if args.resume and args.out is not None and (args.out / "config.yaml").is_file() and args.config is None:
+        cfg = cfgmod.load(args.out / "config.yaml", args.overrides)
+    else:
+        cfg = cfgmod.load(args.config or default_config_path(), args.overrides)
+    if args.seeds is not None:
+        cfg = cfgmod.replace(cfg, num_seeds=args.seeds)
+    return cfg
+
+
+def default_config_path() -> Path:
+    if SMOKE_YAML.is_file():
+        return SMOKE_YAML
+    raise SystemExit("no --config given and the built-in configs/smoke.yaml is missing")
+
+
+def setup_jax(cfg, compile_cache: bool):
+    """Process-wide JAX settings, done only in the entry point."""
+    import jax
+
+    jax.config.update("jax_default_matmul_precision", cfg.matmul_precision)
+    if compile_cache:
+        cache = Path(os.environ.get("MJX_POSTURE_CACHE", Path.home() / ".cache" / "mjx_posture")) / "xla"
+        cache.mkdir(parents=True, exist_ok=True)
+        jax.config.update("jax_compilation_cache_dir", str(cache))
+        jax.config.update("jax_persistent_cache_min_compile_time_secs", 1.0)
+
+
+def main(argv=None):
+    from mjx_posture.config import ConfigError
+
+    args = parse_args(argv)
+    try:
+        cfg = resolve_config(args)
+    except ConfigError as e:
+        raise SystemExit(f"config error: {e}") from None
+    if args.print_config:
+        import yaml
+
+        from mjx_posture import config as cfgmod
+
+        print(yaml.safe_dump(cfgmod.to_dict(cfg), sort_keys=False))
+        return 0
+    out = args.out or Path("runs") / cfg.name
+    if args.resume and not (out / "checkpoints" / "latest").is_dir():
+        raise SystemExit(f"--resume: no checkpoints/latest in {out}")
+    if not args.resume and (out / "checkpoints").is_dir() and any((out / "checkpoints").iterdir()):
+        raise SystemExit(f"{out} already holds a run; use --resume to continue it or another --out")
+    setup_jax(cfg, not args.no_compile_cache)
+    trainer = Trainer(cfg, out, progress=not args.no_progress)
+    trainer.run(resume=args.resume, checkpoint_every=args.checkpoint_every)
+    print(f"done: {out} (checkpoints: {', '.join(__import__('mjx_posture.checkpoint', fromlist=['x']).available(out))})")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -1,0 +1,302 @@
+"""Networks, replay buffer, masked DDPG updates, schedules and the training loop."""
+
+from __future__ import annotations
+
+import csv
+from pathlib import Path
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+from mjx_posture import OBS_GROUPS, config as C, replay, schedule
+from mjx_posture.config import NetworkConfig, StageConfig
+from mjx_posture.ddpg import DDPG
+from mjx_posture.networks import Critic, ModularActor, num_params
+from mjx_posture.toy_env import PointReach
+from mjx_posture.train import TIMING_FIELDS, Trainer
+
+COMPILE_EVENT = "/jax/core/compile/backend_compile_duration"
+
+
+def toy_config(**kw):
+    base = dict(
+        name="toy", num_envs=32, chunk_steps=100,
+        network=dict(observer_sizes=[32, 32], num_policies=2, policy_hidden=64,
+                     coordinator_hidden=32, critic_sizes=[64, 64], normalize_obs=False),
+        ddpg=dict(batch_size=128, buffer_size=20000, warmup_steps=1000, updates_per_step=1,
+                  actor_lr=1e-3, critic_lr=1e-3, noise_sigma=0.1),
+        stages=[dict(name="s1", episodes=1500)])
+    base.update(kw)
+    return C.from_dict(C.TrainConfig, base)
+
+
+# ------------------------------------------------------------------------ networks
+@pytest.mark.parametrize("per_muscle", [False, True])
+def test_actor_shapes_ranges_and_names(per_muscle):
+    net = NetworkConfig(per_muscle_coordination=per_muscle)
+    actor = ModularActor(OBS_GROUPS, 22, net)
+    params = actor.init(jax.random.PRNGKey(0), jnp.zeros(169))["params"]
+    names = list(params)
+    assert names == [f"observer_{g}" for g in OBS_GROUPS] + [f"policy_{k}" for k in range(8)] + [
+        "coordinator", "ptanh"]
+    assert params["observer_body_pos"]["dense_0"]["kernel"].shape == (42, 64)
+    assert params["observer_activation"]["dense_2"]["kernel"].shape == (64, 64)
+    assert params["policy_3"]["dense_0"]["kernel"].shape == (384, 256)
+    assert params["policy_3"]["dense_1"]["kernel"].shape == (256, 22)
+    n_out = 8 * 22 if per_muscle else 8
+    assert params["coordinator"]["dense_1"]["kernel"].shape == (256, n_out)
+    obs = 20.0 * jax.random.normal(jax.random.PRNGKey(1), (64, 169))  # far out of range
+    a, det = actor.apply({"params": params}, obs, return_details=True)
+    assert a.shape == (64, 22)
+    assert float(a.min()) >= 0.0 and float(a.max()) <= 1.0
+    w = det["weights"]
+    assert w.shape == ((64, 8, 22) if per_muscle else (64, 8))
+    axis = -2 if per_muscle else -1
+    np.testing.assert_allclose(np.asarray(w.sum(axis)), 1.0, rtol=1e-5)
+    assert float(w.min()) >= 0.0
+
+
+def test_ptanh_is_parameterised_tanh():
+    actor = ModularActor(OBS_GROUPS, 22, NetworkConfig())
+    params = actor.init(jax.random.PRNGKey(0), jnp.zeros(169))["params"]
+    obs = jax.random.normal(jax.random.PRNGKey(1), (5, 169))
+    a, det = actor.apply({"params": params}, obs, return_details=True)
+    z = det["mixed"]
+    pt = params["ptanh"]
+    k = jax.nn.sigmoid(z @ pt["k"]["kernel"] + pt["k"]["bias"]) + 0.25
+    x0 = z @ pt["x0"]["kernel"] + pt["x0"]["bias"]
+    np.testing.assert_allclose(np.asarray(a), np.asarray((1 + jnp.tanh(k * (z - x0) / 2)) / 2),
+                               rtol=1e-5, atol=1e-6)
+    assert float(k.min()) >= 0.25 and float(k.max()) <= 1.25
+
+
+def test_critic_shape_and_name():
+    critic = Critic(NetworkConfig())
+    p = critic.init(jax.random.PRNGKey(0), jnp.zeros(169), jnp.zeros(22))["params"]
+    assert list(p) == ["critic"]
+    assert p["critic"]["dense_0"]["kernel"].shape == (191, 256)
+    assert p["critic"]["dense_3"]["kernel"].shape == (256, 1)
+    assert critic.apply({"params": p}, jnp.zeros((7, 169)), jnp.zeros((7, 22))).shape == (7,)
+    assert num_params(p) == 191 * 256 + 256 + 2 * (256 * 256 + 256) + 257
+
+
+# -------------------------------------------------------------------------- replay
+def test_replay_ring_and_sampling():
+    buf = replay.init(10, 3, 2)
+    for i in range(4):  # 4 x 3 = 12 transitions into 10 slots
+        b = replay.Transition(obs=jnp.full((3, 3), i), action=jnp.full((3, 2), i),
+                              reward=jnp.arange(3.0) + 10 * i, next_obs=jnp.full((3, 3), i + 1),
+                              terminal=jnp.array([0.0, 1.0, 0.0]))
+        buf = replay.insert(buf, b)
+    assert int(buf.size) == 10 and int(buf.ptr) == 2
+    r = np.asarray(buf.data.reward)
+    assert (r[9], r[0], r[1], r[2]) == (30, 31, 32, 2)  # the two oldest overwritten
+    s = replay.sample(buf, jax.random.PRNGKey(0), 64)
+    assert s.obs.shape == (64, 3) and s.terminal.shape == (64,)
+    np.testing.assert_array_equal(np.asarray(s.next_obs[:, 0]), np.asarray(s.obs[:, 0]) + 1)
+    with pytest.raises(ValueError, match="cannot insert"):
+        replay.insert(buf, jax.tree_util.tree_map(lambda x: jnp.concatenate([x] * 4), b))
+
+
+# ------------------------------------------------------------------- masked updates
+@pytest.fixture(scope="module")
+def agent_and_batch():
+    agent = DDPG(C.DDPGConfig(batch_size=32), NetworkConfig(), OBS_GROUPS, 169, 22)
+    ts = agent.init(jax.random.PRNGKey(0))
+    k = jax.random.split(jax.random.PRNGKey(1), 5)
+    batch = replay.Transition(jax.random.normal(k[0], (32, 169)), jax.random.uniform(k[1], (32, 22)),
+                              jax.random.normal(k[2], (32,)), jax.random.normal(k[3], (32, 169)),
+                              (jax.random.uniform(k[4], (32,)) < 0.1).astype(jnp.float32))
+    update = jax.jit(lambda ts, spec: jax.lax.fori_loop(
+        0, 3, lambda i, t: agent.update(t, batch, spec, schedule.active_policy(spec, t.updates, 8))[0], ts))
+    return agent, ts, update
+
+
+def _adam_moments(opt_state):
+    """(mu, nu) of optax.adam's state."""
+    st = opt_state[0]
+    return st.mu, st.nu
+
+
+def _same(a, b):
+    return all(np.array_equal(np.asarray(x), np.asarray(y))
+               for x, y in zip(jax.tree_util.tree_leaves(a), jax.tree_util.tree_leaves(b)))
+
+
+def _changed(a, b):
+    return all(not np.array_equal(np.asarray(x), np.asarray(y))
+               for x, y in zip(jax.tree_util.tree_leaves(a), jax.tree_util.tree_leaves(b)))
+
+
+@pytest.mark.parametrize("stage,trainable", [
+    (StageConfig(cycle_policies=True, cycle_every=1000),
+     {"observer_", "policy_0", "coordinator", "ptanh", "critic"}),
+    (StageConfig(train=("coordinator",)), {"coordinator"}),
+    (StageConfig(), {"observer_", "policy_", "coordinator", "ptanh", "critic"}),
+])
+def test_frozen_leaves_stay_bit_identical(agent_and_batch, stage, trainable):
+    agent, ts0, update = agent_and_batch
+    ts1 = update(ts0, schedule.StageSpec.from_config(stage))
+
+    def trains(name):
+        return any(name == t or (t.endswith("_") and name.startswith(t)) for t in trainable)
+
+    mu0, nu0 = _adam_moments(ts0.actor_opt)
+    mu1, nu1 = _adam_moments(ts1.actor_opt)
+    for name in ts0.actor:
+        pair = (ts0.actor[name], ts1.actor[name])
+        moments = ((mu0[name], mu1[name]), (nu0[name], nu1[name]))
+        if trains(name):
+            assert _changed(*pair), name
+            assert all(_changed(*m) for m in moments), name
+        else:
+            assert _same(*pair), name
+            assert all(_same(*m) for m in moments), name
+    cmu0, cnu0 = _adam_moments(ts0.critic_opt)
+    cmu1, cnu1 = _adam_moments(ts1.critic_opt)
+    if "critic" in trainable:
+        assert _changed(ts0.critic, ts1.critic) and _changed(cmu0, cmu1)
+    else:
+        assert _same(ts0.critic, ts1.critic) and _same(cmu0, cmu1) and _same(cnu0, cnu1)
+
+
+def test_active_policy_cycles():
+    spec = schedule.StageSpec.from_config(StageConfig(cycle_policies=True, cycle_every=5))
+    got = [int(schedule.active_policy(spec, jnp.int32(u), 8)) for u in (0, 4, 5, 39, 40, 41)]
+    assert got == [0, 0, 1, 7, 0, 0]
+    assert int(schedule.active_policy(schedule.StageSpec.from_config(StageConfig()), 3, 8)) == -1
+
+
+# --------------------------------------------------------------------- training loop
+@pytest.fixture(scope="module")
+def toy_run(tmp_path_factory):
+    out = tmp_path_factory.mktemp("toy")
+    compiles = []
+    jax.monitoring.register_event_duration_secs_listener(
+        lambda event, secs, **kw: compiles.append(kw.get("fun_name", "")) if event == COMPILE_EVENT else None)
+    cfg = toy_config(stages=[dict(name="s1", episodes=900, cycle_policies=True, cycle_every=150),
+                             dict(name="s2", episodes=600, train=["coordinator", "ptanh"],
+                                  selection="reward", init_from="best_median10")])
+    tr = Trainer(cfg, out, env=PointReach(), progress=False)
+    tr.run(checkpoint_every=1000)
+    with (out / "metrics.csv").open() as f:
+        rows = list(csv.DictReader(f))
+    return out, rows, compiles, tr
+
+
+def test_ddpg_learns_the_toy_task(toy_run):
+    _, rows, _, _ = toy_run
+    first = [float(r["episode_return_mean"]) for r in rows[:2] if r["episode_return_mean"]]
+    last = [float(r["episode_return_mean"]) for r in rows[-3:] if r["episode_return_mean"]]
+    assert max(first) < 10.0  # random behaviour: wanders off
+    assert np.mean(last) > 40.0  # of a maximum of 50 per episode
+
+
+def test_stages_and_cycling_never_recompile(toy_run):
+    _, rows, compiles, tr = toy_run
+    assert {r["stage"] for r in rows} == {"s1", "s2"}
+    assert len({r["active_policy"] for r in rows if r["stage"] == "s1"}) == 2  # both cycled in
+    assert {r["active_policy"] for r in rows if r["stage"] == "s2"} == {"-1"}
+    assert len(rows) > 10
+    # The training chunk compiled exactly once although stages switched, the trainable
+    # sub-policy cycled and a checkpoint was loaded between chunks.
+    assert sum("chunk" in name for name in compiles) == 1, compiles
+
+
+def test_checkpoints_written_and_round_trip(toy_run):
+    from mjx_posture import checkpoint as ck
+
+    out, _, _, _ = toy_run
+    names = ck.available(out)
+    for n in ("best_reward", "best_mean10", "best_median10", "stage_s1_end", "stage_s2_end",
+              "s2_best_reward", "latest"):
+        assert n in names
+    tree, meta = ck.load(out, "best_median10")
+    assert meta["rule"] == "median10" and meta["stage"] == "s1" and meta["num_seeds"] == 1
+    assert tree["actor"]["policy_0"]["dense_0"]["kernel"].shape[0] == 1  # seed axis
+    # Round trip: save what we loaded under another name, load it back identically.
+    ck.save(out, "copy", tree, meta, step=1)
+    again, meta2 = ck.load(out, "copy")
+    assert _same(tree, again) and meta2["value"] == meta["value"]
+    with pytest.raises(ck.CheckpointError, match="available: .*best_median10"):
+        ck.load(out, "best_everything")
+
+
+def test_resume_reproduces_uninterrupted_run(tmp_path):
+    cfg = toy_config(num_envs=8, chunk_steps=50, stages=[dict(name="s1", episodes=60),
+                                                         dict(name="s2", episodes=30, train=["coordinator"])])
+    a, b = tmp_path / "a", tmp_path / "b"
+    Trainer(cfg, a, env=PointReach(), progress=False).run(checkpoint_every=1)
+    Trainer(cfg, b, env=PointReach(), progress=False).run(checkpoint_every=1, stop_after_chunks=5)
+    Trainer(cfg, b, env=PointReach(), progress=False).run(resume=True, checkpoint_every=1)
+
+    def rows(p):
+        with (p / "metrics.csv").open() as f:
+            return [{k: v for k, v in r.items() if k not in TIMING_FIELDS} for r in csv.DictReader(f)]
+
+    assert rows(a) == rows(b) and len(rows(a)) > 5
+
+
+def test_seeds_train_independently(tmp_path):
+    cfg = toy_config(num_seeds=3, num_envs=8, chunk_steps=50, stages=[dict(name="s1", episodes=40)])
+    Trainer(cfg, tmp_path, env=PointReach(), progress=False).run(checkpoint_every=100)
+    with (tmp_path / "metrics.csv").open() as f:
+        rows = list(csv.DictReader(f))
+    seeds = {r["seed"] for r in rows}
+    assert seeds == {"0", "1", "2"}
+    returns = {s: [r["episode_return_mean"] for r in rows if r["seed"] == s] for s in seeds}
+    assert returns["0"] != returns["1"] != returns["2"]
+    from mjx_posture import checkpoint as ck
+
+    tree, _ = ck.load(tmp_path, "best_reward")
+    assert tree["actor"]["coordinator"]["dense_0"]["kernel"].shape[0] == 3
+
+
+# ------------------------------------------------------------------------- config/CLI
+def test_shipped_configs_load():
+    for path in sorted(Path("configs").glob("*.yaml")):
+        cfg = C.load(path)
+        assert cfg.stages and cfg.num_envs >= 1, path
+        again = C.from_dict(C.TrainConfig, C.to_dict(cfg))
+        assert again == cfg, path
+
+
+@pytest.mark.parametrize("override,match", [
+    ("ddpg.batchsize=3", r"unknown key 'ddpg.batchsize'.*allowed.*batch_size"),
+    ("ddpg.batch_size=big", r"ddpg.batch_size: expected an integer"),
+    ("ddpg.gamma=1.5", r"gamma: must be in \[0, 1\)"),
+    ("stages.0.train=[observers, brains]", r"unknown part\(s\) \['brains'\]"),
+    ("env.obs_noise=-0.1", r"obs_noise: values must lie in \[0.0, 1.0\]"),
+    ("network.num_policies=0", r"num_policies: must be >= 1"),
+])
+def test_bad_config_fails_before_compiling(override, match, capsys):
+    from mjx_posture.train import main
+
+    with pytest.raises(SystemExit) as e:
+        main(["--config", "configs/smoke.yaml", "--set", override, "--out", "/nonexistent/x"])
+    assert e.value.code != 0
+    import re
+
+    assert re.search(match, str(e.value)), str(e.value)
+
+
+def test_unknown_yaml_key(tmp_path):
+    p = tmp_path / "bad.yaml"
+    p.write_text("name: x\nddpg: {batch: 3}\n")
+    with pytest.raises(C.ConfigError, match=r"ddpg: unknown key\(s\) \['batch'\]"):
+        C.load(p)
+    with pytest.raises(C.ConfigError, match="does not exist"):
+        C.load(tmp_path / "missing.yaml")
+
+
+def test_cli_help(capsys):
+    from mjx_posture.train import main
+
+    with pytest.raises(SystemExit) as e:
+        main(["--help"])
+    assert e.value.code == 0
+    out = capsys.readouterr().out
+    for flag in ("--config", "--out", "--set", "--seeds", "--resume"):
+        assert flag in out
