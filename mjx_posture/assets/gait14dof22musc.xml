@@ -174,7 +174,7 @@
       </body>
       <body name="torso" pos="-0.1007 0 0.0815" quat="0.999048221 0 0.043619406 0">
         <inertial pos="-0.03 0 0.32" mass="34.2366" diaginertia="1.4745 1.4314 0.7555"/>
-        <geom type="ellipsoid" pos="-0.03 0 0.3" size="0.11 0.28 0.16" contype="0" conaffinity="0" group="1" density="0" material="bone"/>
+        <geom type="ellipsoid" pos="-0.03 0 0.26" size="0.11 0.17 0.28" contype="0" conaffinity="0" group="1" density="0" material="bone"/>
         <geom type="sphere" pos="0 0 0.62" size="0.1" contype="0" conaffinity="0" group="1" density="0" material="bone"/>
         <body name="head" pos="0 0 0.55"/>
       </body>

@@ -1,0 +1,88 @@
+"""Training-loop throughput: env steps/s and gradient updates/s against the number of envs.
+
+Times the compiled training chunk of ``mjx_posture.train`` (acting, env step with
+auto-reset, replay insert, masked DDPG updates) after warm-up, compile excluded.
+
+  python benchmarks/train_throughput.py --config configs/iterative.yaml --envs 1 16 64
+  python benchmarks/train_throughput.py --config configs/gpu_iterative_refined.yaml --envs 1024 4096 8192
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import statistics
+import sys
+import time
+from pathlib import Path
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from env_throughput import machine_info  # noqa: E402
+
+
+def bench(cfg, repeats: int) -> dict:
+    import jax
+    import numpy as np
+
+    from mjx_posture import schedule
+    from mjx_posture.train import build
+
+    _, _, init, chunk, _ = build(cfg)
+    spec = jax.tree_util.tree_map(lambda x: x[None], schedule.StageSpec.from_config(cfg.stages[0]))
+    carry = jax.jit(jax.vmap(init))(jax.random.PRNGKey(0)[None])
+    t0 = time.perf_counter()
+    fn = jax.jit(jax.vmap(chunk), donate_argnums=0).lower(carry, spec).compile()
+    compile_s = time.perf_counter() - t0
+    for _ in range(2):  # past warm-up and a first batch in the buffer: updates run from here on
+        carry, stats = fn(carry, spec)
+    jax.block_until_ready(carry)
+    times, ups = [], []
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        carry, stats = fn(carry, spec)
+        jax.block_until_ready(carry)
+        times.append(time.perf_counter() - t0)
+        ups.append(int(np.asarray(stats["updates"]).sum()))
+    t = statistics.median(times)
+    n_steps = cfg.num_envs * cfg.chunk_steps
+    return dict(num_envs=cfg.num_envs, batch_size=cfg.ddpg.batch_size,
+                updates_per_step=cfg.ddpg.updates_per_step, chunk_steps=cfg.chunk_steps,
+                compile_s=compile_s, seconds=t, env_steps_per_s=n_steps / t,
+                updates_per_s=statistics.median(ups) / t)
+
+
+def main(argv=None):
+    from mjx_posture import config as C
+
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--config", type=Path, default=Path("configs/iterative.yaml"))
+    ap.add_argument("--envs", type=int, nargs="+", default=[1, 16])
+    ap.add_argument("--chunk-steps", type=int, default=50)
+    ap.add_argument("--repeats", type=int, default=3)
+    ap.add_argument("--set", dest="overrides", action="append", default=[])
+    ap.add_argument("--out", type=Path)
+    args = ap.parse_args(argv)
+    info = machine_info()
+    print(json.dumps(info))
+    rows = []
+    for n in args.envs:
+        cfg = C.load(args.config, args.overrides + [f"num_envs={n}", f"chunk_steps={args.chunk_steps}"])
+        # Warm-up ends within the first chunk and the buffer is big enough for it.
+        buf = max(cfg.ddpg.batch_size, n * args.chunk_steps * 2)
+        cfg = C.apply_overrides(cfg, [f"ddpg.warmup_steps={n}", f"ddpg.buffer_size={max(buf, 10 * n)}"])
+        r = bench(cfg, args.repeats)
+        r["config"] = str(args.config)
+        rows.append(r)
+        print(json.dumps(r), flush=True)
+    print("| config | envs | batch | updates/step | env steps/s | updates/s | compile s |")
+    print("|---|---:|---:|---:|---:|---:|---:|")
+    for r in rows:
+        print(f"| {Path(r['config']).name} | {r['num_envs']} | {r['batch_size']} | {r['updates_per_step']} | "
+              f"{r['env_steps_per_s']:,.0f} | {r['updates_per_s']:,.0f} | {r['compile_s']:.1f} |")
+    if args.out:
+        args.out.parent.mkdir(parents=True, exist_ok=True)
+        args.out.write_text(json.dumps(dict(machine=info, results=rows), indent=1))
+
+
+if __name__ == "__main__":
+    main()

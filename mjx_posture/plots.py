@@ -1,0 +1,164 @@
+"""Figures of the paper's kinds from evaluation results (matplotlib, PNG).
+
+* ``standing_per_agent.png`` - standing duration per agent, all tests (Fig. 2b);
+* ``noise.png`` - standing duration against perception / actuation noise sigma (Fig. 3);
+* ``drop.png`` - box plots against drop height (Fig. 4a);
+* ``incline.png`` - box plots against forward and lateral inclination (Fig. 4b, 4c);
+* ``activation_<agent>.png`` - muscle-activation heat map of an episode (Fig. 6);
+* ``coordinator_<agent>.png`` - coordinator weights over time: which sub-policy acts.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+from mjx_posture.osim_kinematics import MUSCLE_NAMES
+
+
+def _plt():
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    return plt
+
+
+def _values(results, agent, proto, prefix=""):
+    conds = results[agent]["protocols"].get(proto, {}).get("conditions", {})
+    return {c: d for c, d in conds.items() if c.startswith(prefix)}
+
+
+def standing_per_agent(results, out: Path):
+    plt = _plt()
+    agents = list(results)
+    data = [np.concatenate([np.asarray(c["standing"]) for p in results[a]["protocols"].values()
+                            for c in p["conditions"].values()]) for a in agents]
+    fig, ax = plt.subplots(figsize=(max(4, 1.4 * len(agents)), 3.6))
+    ax.boxplot(data, showmeans=True)
+    ax.set_xticks(range(1, len(agents) + 1), agents, rotation=20)
+    ax.set_ylabel("standing duration (s)")
+    ax.set_title("standing duration per agent (all tests)")
+    ax.grid(alpha=0.3)
+    fig.savefig(out / "standing_per_agent.png", dpi=110, bbox_inches="tight")
+    plt.close(fig)
+
+
+def noise(results, out: Path):
+    plt = _plt()
+    if not any("noise" in results[a]["protocols"] for a in results):
+        return
+    fig, axes = plt.subplots(1, 2, figsize=(10, 3.6), sharey=True)
+    for ax, kind in zip(axes, ("perception", "actuation")):
+        for a in results:
+            conds = _values(results, a, "noise", kind)
+            if not conds:
+                continue
+            x = np.array([c["value"] for c in conds.values()])
+            med = np.array([c["median"] for c in conds.values()])
+            lo = np.array([c["q25"] for c in conds.values()])
+            hi = np.array([c["q75"] for c in conds.values()])
+            xs = np.where(x > 0, x, 0.005)  # sigma 0 drawn at the left edge of the log axis
+            ax.plot(xs, med, "o-", label=a)
+            ax.fill_between(xs, lo, hi, alpha=0.2)
+        ax.set_xscale("log")
+        ax.set_xlabel(f"{kind} noise sigma (0 at the left edge)")
+        ax.set_title(f"{kind} noise, 6 cm drop")
+        ax.grid(alpha=0.3, which="both")
+    axes[0].set_ylabel("standing duration (s): median, IQR")
+    axes[0].legend(fontsize=8)
+    fig.savefig(out / "noise.png", dpi=110, bbox_inches="tight")
+    plt.close(fig)
+
+
+def _grouped_boxes(ax, results, proto, prefix, xlabel, fmt):
+    agents = list(results)
+    conds = list(_values(results, agents[0], proto, prefix))
+    width = 0.8 / len(agents)
+    for i, a in enumerate(agents):
+        vals = _values(results, a, proto, prefix)
+        data = [np.asarray(vals[c]["standing"]) for c in conds if c in vals]
+        pos = np.arange(len(data)) + (i - (len(agents) - 1) / 2) * width
+        bp = ax.boxplot(data, positions=pos, widths=width * 0.9, patch_artist=True, showfliers=False)
+        for patch in bp["boxes"]:
+            patch.set_facecolor(f"C{i}")
+            patch.set_alpha(0.5)
+        ax.plot([], [], color=f"C{i}", lw=6, alpha=0.5, label=a)
+    values = [_values(results, agents[0], proto, prefix)[c]["value"] for c in conds]
+    ax.set_xticks(range(len(conds)), [fmt(v) for v in values])
+    ax.set_xlabel(xlabel)
+    ax.set_ylabel("standing duration (s)")
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=8)
+
+
+def drop(results, out: Path):
+    plt = _plt()
+    if not any("drop" in results[a]["protocols"] for a in results):
+        return
+    fig, ax = plt.subplots(figsize=(9, 3.6))
+    _grouped_boxes(ax, results, "drop", "drop", "drop height bin (cm)", lambda v: f"{v - 0.5:.0f}-{v + 0.5:.0f}")
+    ax.set_title("standing duration against drop height (flat ground)")
+    fig.savefig(out / "drop.png", dpi=110, bbox_inches="tight")
+    plt.close(fig)
+
+
+def incline(results, out: Path):
+    plt = _plt()
+    if not any("incline" in results[a]["protocols"] for a in results):
+        return
+    fig, axes = plt.subplots(1, 2, figsize=(10, 3.6), sharey=True)
+    for ax, axis in zip(axes, ("forward", "lateral")):
+        _grouped_boxes(ax, results, "incline", axis, f"{axis} inclination mean (deg), sd 2.5",
+                       lambda v: f"{v:+g}")
+        ax.set_title(f"{axis} inclination, drop 0-4 cm")
+    fig.savefig(out / "incline.png", dpi=110, bbox_inches="tight")
+    plt.close(fig)
+
+
+def activation_heatmap(ep, label, out: Path):
+    plt = _plt()
+    fig, ax = plt.subplots(figsize=(9, 4.2))
+    t = ep["time"]
+    im = ax.imshow(np.asarray(ep["activation"]).T, aspect="auto", cmap="magma", vmin=0, vmax=1,
+                   extent=(0, t[-1], len(MUSCLE_NAMES) - 0.5, -0.5), interpolation="nearest")
+    ax.set_yticks(range(len(MUSCLE_NAMES)), MUSCLE_NAMES, fontsize=7)
+    ax.set_xlabel("time (s)")
+    ax.set_title(f"{label}: muscle activations ({'fell' if ep['fell'] else 'stood'} at {t[-1]:.2f} s)")
+    fig.colorbar(im, ax=ax, label="activation")
+    fig.savefig(out / f"activation_{_safe(label)}.png", dpi=110, bbox_inches="tight")
+    plt.close(fig)
+
+
+def coordinator(ep, label, out: Path):
+    plt = _plt()
+    w = np.asarray(ep["weights"])
+    if w.ndim == 3:  # per-muscle coordination: average over muscles
+        w = w.mean(axis=-1)
+    fig, ax = plt.subplots(figsize=(9, 3.2))
+    ax.stackplot(ep["time"], w.T, labels=[f"policy {k}" for k in range(w.shape[1])])
+    ax.set_ylim(0, 1)
+    ax.set_xlabel("time (s)")
+    ax.set_ylabel("coordinator weight")
+    ax.set_title(f"{label}: which sub-policy is engaged")
+    ax.legend(fontsize=7, ncol=4, loc="upper right")
+    fig.savefig(out / f"coordinator_{_safe(label)}.png", dpi=110, bbox_inches="tight")
+    plt.close(fig)
+
+
+def _safe(label: str) -> str:
+    return "".join(ch if ch.isalnum() or ch in "-_" else "_" for ch in label)
+
+
+def all_figures(results, episodes, out: Path) -> list[Path]:
+    out = Path(out)
+    standing_per_agent(results, out)
+    noise(results, out)
+    drop(results, out)
+    incline(results, out)
+    for label, ep in episodes.items():
+        activation_heatmap(ep, label, out)
+        coordinator(ep, label, out)
+    return sorted(out.glob("*.png"))

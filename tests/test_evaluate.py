@@ -1,0 +1,169 @@
+"""Evaluation protocols, figures, video and motion export from a smoke-trained agent."""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+from mjx_posture import checkpoint as ck
+from mjx_posture import export
+from mjx_posture.env import Scenario, make_env
+from mjx_posture.evaluate import (PAPER_TEST_SEEDS, Evaluator, TrialSet, build_trials,
+                                  record_episode, trial_key)
+from mjx_posture.osim_kinematics import COORDINATES
+
+
+@pytest.fixture(scope="module")
+def policy(smoke_run):
+    out, cfg = smoke_run
+    agent, actors, norm, cfg, meta = ck.load_policy(out, "best_median10")
+    pick = lambda t: jax.tree_util.tree_map(lambda x: jnp.asarray(x[0]), t)  # noqa: E731
+    env = make_env(cfg.env, time_limit=5.0)
+    return env, agent, pick(actors), pick(norm)
+
+
+@pytest.fixture(scope="module")
+def episode(policy):
+    env, agent, actor, norm = policy
+    sc = Scenario.make(drop_height=0.02, time_limit=5.0)
+    return record_episode(env, agent, actor, norm, sc, jax.random.PRNGKey(PAPER_TEST_SEEDS[0]), 300)
+
+
+def subset(ts: TrialSet, idx) -> TrialSet:
+    return TrialSet(*[[v[i] for i in idx] if isinstance(v, list) else v[idx]
+                     for v in dataclasses.astuple(ts)])
+
+
+def test_protocol_definitions():
+    ts = build_trials(["drop", "noise", "incline", "oblique"], per_condition=2)
+    assert set(ts.seed) == set(PAPER_TEST_SEEDS)
+    drops = ts.drop[np.array(ts.protocol) == "drop"]
+    assert drops.min() >= 0.0 and drops.max() <= 0.10
+    noise = np.array(ts.protocol) == "noise"
+    assert set(np.round(ts.obs_sigma[noise], 3)) == {0, 0.01, 0.02, 0.04, 0.08, 0.16, 0.32, 0.64}
+    assert np.all(ts.drop[noise] == 0.06)
+    inc = np.array(ts.protocol) == "incline"
+    assert np.rad2deg(np.abs(np.concatenate([ts.incline_forward[inc], ts.incline_lateral[inc]]))).max() <= 10 + 1e-9
+    obl = np.array(ts.protocol) == "oblique"
+    assert np.rad2deg(np.abs(ts.incline_forward[obl])).max() <= 2.5 + 1e-9
+    with pytest.raises(ValueError, match="unknown protocol 'stairs'"):
+        build_trials(["stairs"])
+
+
+def test_standing_duration_exact_and_batch_independent(policy, episode):
+    env, agent, actor, norm = policy
+    ev = Evaluator(env, agent, horizon=5.0)  # CPU default: one test per block
+    tests = build_trials(["drop", "incline"], 1, (10638,))
+    st = ev.standing_times(actor, norm, tests)
+    # Exact multiples of the control step.
+    np.testing.assert_allclose(st / env.dt, np.round(st / env.dt), atol=1e-4)
+    # The same tests alone, or in another order, give the same durations.
+    idx = np.array([7, 2, 13, 0])
+    np.testing.assert_array_equal(ev.standing_times(actor, norm, subset(tests, idx)), st[idx])
+    # It is the step at which the pelvis first went below 0.6 m in the recorded episode.
+    i = 2
+    sc = Scenario.make(drop_height=tests.drop[i], incline_forward=tests.incline_forward[i],
+                       incline_lateral=tests.incline_lateral[i], time_limit=5.0)
+    ep = record_episode(env, agent, actor, norm, sc,
+                        trial_key(tests.protocol[i], tests.condition[i], tests.seed[i], tests.draw[i]), 500)
+    assert ep["fell"]
+    assert ep["time"][-1] == pytest.approx(st[i], abs=1e-6)
+    h = ep["pelvis_height"]
+    assert h[-1] < 0.6 and np.all(h[:-1] >= 0.6)
+
+
+class ZeroAgent:
+    def policy(self, actor, norm, obs, details=False):
+        return jnp.zeros(obs.shape[:-1] + (22,))
+
+
+def test_zero_excitation_falls_in_every_protocol(policy):
+    env = policy[0]
+    ev = Evaluator(env, ZeroAgent(), horizon=5.0)
+    tests = build_trials(["drop", "noise", "incline", "oblique"], 1, (12190,))
+    st = ev.standing_times({}, None, tests)
+    assert np.all(st < 3.0), st
+
+
+def test_mot_file_is_a_valid_opensim_motion(episode, tmp_path):
+    path = export.write_mot(tmp_path / "ep.mot", episode)
+    header, cols, data = export.read_mot(path)
+    assert path.read_text().splitlines()[0]  # the name line
+    assert header["version"] == "1" and header["inDegrees"] == "yes"
+    assert int(header["nRows"]) == len(episode["time"]) == data.shape[0]
+    assert int(header["nColumns"]) == len(cols) == data.shape[1] == 15
+    assert cols == ["time"] + list(COORDINATES)
+    np.testing.assert_allclose(data[:, 0], episode["time"], atol=1e-7)
+    q = export.coordinates(episode)
+    j = COORDINATES.index("knee_angle_r")
+    np.testing.assert_allclose(data[:, 1 + j], np.rad2deg(q[:, j]), atol=1e-5)  # degrees
+    j = COORDINATES.index("pelvis_ty")
+    np.testing.assert_allclose(data[:, 1 + j], q[:, j], atol=1e-6)  # metres
+    assert 0.5 < data[0, 1 + j] < 1.1
+    try:
+        import opensim
+    except ImportError:
+        return
+    opensim.Logger.setLevelString("error")
+    table = opensim.TimeSeriesTable(str(path))
+    assert table.getNumRows() == data.shape[0]
+    assert list(table.getColumnLabels()) == list(COORDINATES)
+    assert table.getTableMetaDataAsString("inDegrees") == "yes"
+
+
+def test_npz_export(episode, tmp_path):
+    path = export.write_npz(tmp_path / "ep.npz", episode)
+    z = np.load(path)
+    n = len(episode["time"])
+    assert z["body_pos"].shape == (n, 14, 3) and z["activation"].shape == (n, 22)
+    assert z["grf_vertical"].shape == (n, 2) and z["coordinates"].shape == (n, 14)
+    assert bool(z["fell"]) == episode["fell"]
+
+
+def test_evaluate_and_render_cli(smoke_run, tmp_path):
+    from mjx_posture import evaluate, render
+
+    run, _ = smoke_run
+    out = tmp_path / "eval"
+    assert evaluate.main(["--run", str(run), "--protocol", "all", "--horizon", "2",
+                          "--per-condition", "1", "--seeds", "10638", "--episode-seconds", "2",
+                          "--out", str(out)]) == 0
+    res = json.loads((out / "results.json").read_text())
+    agent = next(iter(res))
+    assert set(res[agent]["protocols"]) == {"drop", "noise", "incline", "oblique"}
+    for stat in ("mean", "median", "min", "max"):
+        assert stat in res[agent]["protocols"]["drop"]
+    assert "| drop | all |" in (out / "results.md").read_text()
+    for fig in ("standing_per_agent.png", "noise.png", "drop.png", "incline.png",
+                f"activation_{agent}.png", f"coordinator_{agent}.png"):
+        assert (out / fig).stat().st_size > 5000, fig
+    assert (out / f"{agent}_episode.mot").is_file() and (out / f"{agent}_episode.npz").is_file()
+    video = tmp_path / "v.mp4"
+    assert render.main(["--run", str(run), "--seconds", "0.4", "--width", "160", "--height",
+                        "120", "--out", str(video)]) == 0
+    import imageio.v2 as imageio
+
+    reader = imageio.get_reader(video)
+    first = reader.get_data(0)
+    assert reader.count_frames() >= 15 and first.shape == (120, 160, 3)
+    assert np.std(first) > 5  # an actual picture, not a blank frame
+    reader.close()
+
+
+def test_missing_checkpoint_and_unknown_protocol(smoke_run, tmp_path):
+    from mjx_posture import evaluate, render
+
+    run, _ = smoke_run
+    with pytest.raises(SystemExit, match=r"no checkpoint 'nope'; available: .*best_median10"):
+        evaluate.main(["--run", str(run), "--checkpoint", "nope", "--out", str(tmp_path)])
+    with pytest.raises(SystemExit, match=r"unknown \['stairs'\]; allowed: all, drop, noise"):
+        evaluate.main(["--run", str(run), "--protocol", "stairs", "--out", str(tmp_path)])
+    with pytest.raises(SystemExit, match="not a training run"):
+        evaluate.main(["--run", str(tmp_path), "--out", str(tmp_path)])
+    with pytest.raises(SystemExit, match=r"no checkpoint 'nope'; available"):
+        render.main(["--run", str(run), "--checkpoint", "nope", "--out", str(tmp_path / "x.mp4")])
