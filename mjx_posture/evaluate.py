@@ -114,12 +114,19 @@ def trial_key(protocol: str, condition: str, seed, draw):
 class Evaluator:
     """Compiled, blocked standing-duration rollouts for one env configuration."""
 
-    def __init__(self, env, agent, horizon: float, block: int = 128, chunk: int = 100):
+    def __init__(self, env, agent, horizon: float, block: int | None = None, chunk: int = 100,
+                 devices: int = 1):
         import jax
         import jax.numpy as jnp
 
         from mjx_posture.env import Scenario
 
+        block = block or default_block()
+        if devices < 1 or devices > len(jax.devices()):
+            raise ValueError(f"--devices {devices}: {len(jax.devices())} device(s) available")
+        if block % devices:
+            raise ValueError(f"--block {block} cannot be split evenly over {devices} devices; "
+                             f"use a multiple of {devices}")
         self.env, self.agent, self.horizon, self.block = env, agent, horizon, block
         max_steps = int(round(horizon / env.dt))
         step = jax.vmap(env.step)
@@ -151,7 +158,15 @@ class Evaluator:
             s, done, standing, steps = jax.lax.while_loop(cond, chunk_fn, init)
             return jnp.where(done, standing, horizon), steps
 
-        self._run = jax.jit(run)
+        if devices == 1:
+            self._run = jax.jit(run)
+        else:
+            from jax.sharding import Mesh, NamedSharding, PartitionSpec as P
+
+            mesh = Mesh(np.array(jax.devices()[:devices]), ("dev",))
+            rep, split = NamedSharding(mesh, P()), NamedSharding(mesh, P("dev"))
+            self._run = jax.jit(run, in_shardings=(rep, rep, split, split, split),
+                                out_shardings=(split, rep))
 
     def standing_times(self, actor, norm, tests: TrialSet) -> np.ndarray:
         """Standing duration (s) of every test, computed in blocks of ``self.block``."""
@@ -277,6 +292,8 @@ def parse_args(argv=None):
     ap.add_argument("--seeds", type=int, nargs="+", default=list(PAPER_TEST_SEEDS), help="test seeds")
     ap.add_argument("--block", type=int, default=0,
                     help="envs per compiled block (default: 512 on GPU, 1 on CPU, see above)")
+    ap.add_argument("--devices", type=int, default=0,
+                    help="split each block over N devices (default: all GPUs; 1 on CPU)")
     ap.add_argument("--episode-seconds", type=float, default=20.0,
                     help="length of the recorded example episode (figures, video, export)")
     ap.add_argument("--out", type=Path, required=True, help="output directory")
@@ -311,7 +328,11 @@ def evaluate_run(run: Path, checkpoint: str, protocols, args, label_prefix: str)
     agent, actors, norm, cfg, meta = ck.load_policy(run, checkpoint)
     env = make_env(cfg.env, time_limit=args.horizon)
     block = args.block or default_block()
-    ev = Evaluator(env, agent, args.horizon, block=block)
+    devices = args.devices or (len(jax.devices()) if jax.devices()[0].platform == "gpu" else 1)
+    try:
+        ev = Evaluator(env, agent, args.horizon, block=block, devices=devices)
+    except ValueError as e:
+        raise SystemExit(f"error: {e}") from None
     tests = build_trials(protocols, args.per_condition, tuple(args.seeds))
     n_seeds = jax.tree_util.tree_leaves(actors)[0].shape[0]
     values = meta.get("value")  # best_* checkpoints: -inf for a seed that recorded none

@@ -1,7 +1,12 @@
-"""A replay buffer that lives on the device: fixed arrays, a ring index, uniform sampling.
+"""A replay buffer that lives on the device: fixed arrays, a ring of rows, uniform sampling.
 
-Pure functions over :class:`ReplayState`; inserting a batch of B transitions (one per
-env) writes B consecutive ring slots, sampling is O(batch) (``randint`` + ``take``).
+Storage is ``[rows, num_envs, ...]``: each training iteration writes one row, the
+transitions of all envs at that step. Pure functions over :class:`ReplayState`;
+inserting is a single row write, sampling is O(batch) (``randint`` + gather). The env
+axis of the buffer is the env axis of the batch, so when environments are sharded over
+devices (``--devices``) every device writes only its own envs' transitions and the
+buffer is sharded with them.
+
 ``terminal`` marks transitions that ended in a fall (no bootstrapping); a time-limit
 truncation is not terminal, so the critic bootstraps through it.
 """
@@ -24,34 +29,50 @@ class Transition:
 
 @struct.dataclass
 class ReplayState:
-    data: Transition  # arrays with leading dimension ``capacity``
-    ptr: jax.Array  # next slot to write
-    size: jax.Array  # filled slots (<= capacity)
+    data: Transition  # arrays with leading dimensions (rows, num_envs)
+    row: jax.Array  # next row to write
+    rows_filled: jax.Array  # rows holding data (<= rows)
 
     @property
-    def capacity(self) -> int:
+    def rows(self) -> int:
         return self.data.reward.shape[0]
 
+    @property
+    def num_envs(self) -> int:
+        return self.data.reward.shape[1]
 
-def init(capacity: int, obs_size: int, action_size: int, dtype=jnp.float32) -> ReplayState:
-    z = lambda *s: jnp.zeros((capacity,) + s, dtype)  # noqa: E731
+    @property
+    def size(self) -> jax.Array:
+        """Transitions stored."""
+        return self.rows_filled * self.num_envs
+
+
+def init(capacity: int, num_envs: int, obs_size: int, action_size: int,
+         dtype=jnp.float32) -> ReplayState:
+    """A buffer of ``capacity // num_envs`` rows of ``num_envs`` transitions."""
+    rows = capacity // num_envs
+    if rows < 1:
+        raise ValueError(f"buffer capacity {capacity} is smaller than one row of {num_envs} envs")
+    z = lambda *s: jnp.zeros((rows, num_envs) + s, dtype)  # noqa: E731
     data = Transition(z(obs_size), z(action_size), z(), z(obs_size), z())
     return ReplayState(data, jnp.zeros((), jnp.int32), jnp.zeros((), jnp.int32))
 
 
 def insert(state: ReplayState, batch: Transition) -> ReplayState:
-    """Append a batch (leading dim B <= capacity), overwriting the oldest slots."""
-    n = batch.reward.shape[0]
-    cap = state.capacity
-    if n > cap:
-        raise ValueError(f"cannot insert {n} transitions into a buffer of {cap}")
-    idx = (state.ptr + jnp.arange(n)) % cap
-    data = jax.tree_util.tree_map(lambda buf, x: buf.at[idx].set(x.astype(buf.dtype)),
-                                  state.data, batch)
-    return ReplayState(data, (state.ptr + n) % cap, jnp.minimum(state.size + n, cap))
+    """Write one row (leading dim ``num_envs``), overwriting the oldest row when full."""
+    if batch.reward.shape != (state.num_envs,):
+        raise ValueError(f"insert expects one transition per env ({state.num_envs}), got "
+                         f"reward shape {batch.reward.shape}")
+    data = jax.tree_util.tree_map(
+        lambda buf, x: jax.lax.dynamic_update_index_in_dim(buf, x.astype(buf.dtype), state.row, 0),
+        state.data, batch)
+    return ReplayState(data, (state.row + 1) % state.rows,
+                       jnp.minimum(state.rows_filled + 1, state.rows))
 
 
 def sample(state: ReplayState, key, batch_size: int) -> Transition:
-    """Uniform sample (with replacement) from the filled part of the buffer."""
-    idx = jax.random.randint(key, (batch_size,), 0, jnp.maximum(state.size, 1))
-    return jax.tree_util.tree_map(lambda buf: jnp.take(buf, idx, axis=0), state.data)
+    """Uniform sample (with replacement) of stored transitions."""
+    k_row, k_env = jax.random.split(key)
+    r = jax.random.randint(k_row, (batch_size,), 0, jnp.maximum(state.rows_filled, 1))
+    e = jax.random.randint(k_env, (batch_size,), 0, state.num_envs)
+    return jax.tree_util.tree_map(lambda buf: buf[r, e], state.data)

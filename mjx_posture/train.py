@@ -53,9 +53,14 @@ def _jax():
 
 
 # ============================================================================ device side
-def build(cfg, env=None):
-    """Build (env, agent, init_fn, chunk_fn) for a TrainConfig; ``env`` overrides the
-    posture env (any object with the same interface, e.g. :class:`toy_env.PointReach`)."""
+def build(cfg, env=None, mesh=None):
+    """Build (env, agent, init_fn, chunk_fn, reset_best_fn) for a TrainConfig.
+
+    ``env`` overrides the posture env (any object with the same interface, e.g.
+    :class:`toy_env.PointReach`). With a ``mesh`` (axis ``"dev"``), each gradient
+    batch is constrained to be split over the devices, so gradients are computed
+    data-parallel and summed by XLA; envs and replay rows are sharded by the caller.
+    """
     import jax
     import jax.numpy as jnp
     from flax import struct
@@ -77,6 +82,14 @@ def build(cfg, env=None):
     vstep = jax.vmap(env.step)
     vreset = jax.vmap(env.reset)
     neg = jnp.asarray(-jnp.inf, jnp.float32)
+
+    def constrain_batch(batch):
+        if mesh is None:
+            return batch
+        from jax.sharding import NamedSharding, PartitionSpec as P
+
+        return jax.tree_util.tree_map(
+            lambda x: jax.lax.with_sharding_constraint(x, NamedSharding(mesh, P("dev"))), batch)
 
     @struct.dataclass
     class Best:
@@ -109,7 +122,8 @@ def build(cfg, env=None):
             return Best(neg, ts.actor, ts.norm, jnp.zeros((), jnp.int32), jnp.zeros((), jnp.int32))
 
         return Carry(ts=ts, env=env_state,
-                     buffer=replay.init(cfg.ddpg.buffer_size, env.observation_size, env.action_size),
+                     buffer=replay.init(cfg.ddpg.buffer_size, n_env, env.observation_size,
+                                        env.action_size),
                      noise=jnp.zeros((n_env, env.action_size)), key=k_loop,
                      iterations=jnp.zeros((), jnp.int32), stage_updates=jnp.zeros((), jnp.int32),
                      episodes=jnp.zeros((), jnp.int32), ring=jnp.full((10,), neg),
@@ -170,7 +184,8 @@ def build(cfg, env=None):
                 ts, k, acc = c
                 k, ks = jax.random.split(k)
                 active = schedule.active_policy(spec, carry.stage_updates + i, K)
-                ts, m = agent.update(ts, replay.sample(buffer, ks, bs), spec, active)
+                batch = constrain_batch(replay.sample(buffer, ks, bs))
+                ts, m = agent.update(ts, batch, spec, active)
                 return ts, k, jax.tree_util.tree_map(jnp.add, acc, m)
 
             zero = dict(critic_loss=jnp.zeros(()), actor_loss=jnp.zeros(()), q_mean=jnp.zeros(()))
@@ -221,10 +236,60 @@ def build(cfg, env=None):
 
 
 # ============================================================================== host side
-class Trainer:
-    """Drives the compiled chunks: stages, checkpoints, metrics, progress, resume."""
+def make_mesh(devices: int | None, num_envs: int, batch_size: int):
+    """A 1-D device mesh (axis ``"dev"``) or None for one device.
 
-    def __init__(self, cfg, out: Path, env=None, progress: bool = True):
+    An explicit ``devices`` that does not divide the work is an error; by default the
+    largest number of local devices that divides ``num_envs`` and ``batch_size``.
+    """
+    import jax
+    from jax.sharding import Mesh
+
+    local = jax.local_devices()
+    if devices is None:
+        devices = max(d for d in range(1, len(local) + 1)
+                      if num_envs % d == 0 and batch_size % d == 0)
+    else:
+        if not 1 <= devices <= len(jax.devices()):
+            raise ValueError(f"--devices {devices}: {len(jax.devices())} device(s) available "
+                             f"({jax.devices()[0].platform})")
+        bad = [f"num_envs = {num_envs}"] if num_envs % devices else []
+        bad += [f"ddpg.batch_size = {batch_size}"] if batch_size % devices else []
+        if bad:
+            raise ValueError(f"--devices {devices}: {' and '.join(bad)} cannot be split evenly "
+                             f"over {devices} devices; use a multiple of {devices}")
+    if devices == 1:
+        return None
+    return Mesh(np.array(jax.devices()[:devices]), ("dev",))
+
+
+def carry_shardings(carry_shape, mesh):
+    """Shardings of the training carry: envs, exploration noise and replay rows split
+    over the env axis; networks, optimizer states and counters replicated."""
+    import jax
+    from jax.sharding import NamedSharding, PartitionSpec as P
+
+    rep = NamedSharding(mesh, P())
+    env_axis = NamedSharding(mesh, P(None, "dev"))  # (seed, env, ...)
+    replay_axis = NamedSharding(mesh, P(None, None, "dev"))  # (seed, row, env, ...)
+    sh = jax.tree_util.tree_map(lambda _: rep, carry_shape)
+    sh = sh.replace(env=jax.tree_util.tree_map(lambda _: env_axis, carry_shape.env),
+                    noise=env_axis,
+                    buffer=sh.buffer.replace(data=jax.tree_util.tree_map(
+                        lambda _: replay_axis, carry_shape.buffer.data)))
+    return sh
+
+
+class Trainer:
+    """Drives the compiled chunks: stages, checkpoints, metrics, progress, resume.
+
+    ``devices``: how many local devices to spread the environments (and the replay
+    buffer, and each gradient batch) over; None picks the most that divide
+    ``num_envs`` and ``batch_size``. The results equal the one-device run's up to the
+    order of floating-point reductions.
+    """
+
+    def __init__(self, cfg, out: Path, env=None, progress: bool = True, devices: int | None = None):
         import jax
         import jax.numpy as jnp
 
@@ -233,12 +298,18 @@ class Trainer:
         self.cfg = cfg
         self.out = Path(out)
         self.progress = progress
-        self.env, self.agent, init, chunk, reset_best = build(cfg, env)
+        self.mesh = make_mesh(devices, cfg.num_envs, cfg.ddpg.batch_size)
+        self.env, self.agent, init, chunk, reset_best = build(cfg, env, self.mesh)
         S = cfg.num_seeds
         keys = jax.vmap(lambda i: jax.random.fold_in(jax.random.PRNGKey(cfg.seed), i))(jnp.arange(S))
-        self._init = jax.jit(jax.vmap(init))
         self._keys = keys
-        self._chunk = jax.jit(jax.vmap(chunk), donate_argnums=0)
+        self.carry_sharding = None
+        if self.mesh is not None:
+            self.carry_sharding = carry_shardings(jax.eval_shape(jax.vmap(init), keys), self.mesh)
+        self._init = jax.jit(jax.vmap(init), out_shardings=self.carry_sharding)
+        self._chunk = jax.jit(jax.vmap(chunk), donate_argnums=0,
+                              in_shardings=(self.carry_sharding, None) if self.mesh is not None else None,
+                              out_shardings=(self.carry_sharding, None) if self.mesh is not None else None)
         self._compiled = None
         self._reset_best = jax.jit(jax.vmap(reset_best))
         self.specs = [schedule.StageSpec.from_config(s) for s in cfg.stages]
@@ -251,6 +322,16 @@ class Trainer:
         self.saved_best = {}  # checkpoint name -> per-seed episode index last saved
         self.stage_end_trees = {}  # checkpoint name -> per-seed numpy trees (or None)
         self.compile_s = None
+
+    @property
+    def num_devices(self) -> int:
+        return 1 if self.mesh is None else self.mesh.devices.size
+
+    def place(self, carry):
+        """Put a (host-modified) carry back on the devices with its sharding."""
+        import jax
+
+        return carry if self.carry_sharding is None else jax.device_put(carry, self.carry_sharding)
 
     # ----------------------------------------------------------------- utilities
     def spec_batch(self):
@@ -307,7 +388,7 @@ class Trainer:
         target = {f"leaf_{i:04d}": np.asarray(x) for i, x in enumerate(leaves) if np.size(x)}
         tree, meta = ck.load(self.out, "latest", target)
         restored = [tree.get(f"leaf_{i:04d}", x) for i, x in enumerate(leaves)]
-        carry = jax.tree_util.tree_unflatten(treedef, [jax.numpy.asarray(x) for x in restored])
+        carry = self.place(jax.tree_util.tree_unflatten(treedef, [jax.numpy.asarray(x) for x in restored]))
         h = meta["host"]
         self.chunk_index = h["chunk_index"]
         self.stage_idx = h["stage_idx"]
@@ -423,7 +504,7 @@ class Trainer:
             mask = jnp.asarray(reset)
             carry = jax.tree_util.tree_map(
                 lambda a, b: jnp.where(mask.reshape((-1,) + (1,) * (a.ndim - 1)), a, b), fresh, carry)
-        return carry
+        return self.place(carry)
 
     # ---------------------------------------------------------------------- metrics
     def metric_rows(self, stats, wall, d_steps, d_updates):
@@ -566,6 +647,12 @@ def parse_args(argv=None):
                     help="override a config value, e.g. --set ddpg.batch_size=256 "
                          "--set env.obs_noise='{uniform: [0, 0.05]}' --set stages.0.episodes=10")
     ap.add_argument("--seeds", type=int, help="train N independent agents in one program")
+    ap.add_argument("--devices", type=int,
+                    help="spread envs, replay and gradient batches over N devices (default: all "
+                         "local devices that divide num_envs and batch_size; on a CPU each core "
+                         "is a device)")
+    ap.add_argument("--distributed", action="store_true",
+                    help="call jax.distributed.initialize() first (one process per host; see README)")
     ap.add_argument("--resume", action="store_true", help="continue a killed run from checkpoints/latest")
     ap.add_argument("--checkpoint-every", type=int, default=10, metavar="CHUNKS",
                     help="write checkpoints/latest every this many chunks (default 10)")
@@ -594,9 +681,22 @@ def default_config_path() -> Path:
     raise SystemExit("no --config given and the built-in configs/smoke.yaml is missing")
 
 
-def setup_jax(cfg, compile_cache: bool):
+def setup_host_devices():
+    """On a CPU, make each core an XLA device (envs are then sharded over the cores).
+
+    Must run before JAX initialises its backends; leaves an explicit setting alone."""
+    flags = os.environ.get("XLA_FLAGS", "")
+    if "xla_force_host_platform_device_count" not in flags:
+        n = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count()
+        os.environ["XLA_FLAGS"] = f"{flags} --xla_force_host_platform_device_count={max(1, n or 1)}".strip()
+
+
+def setup_jax(cfg, compile_cache: bool, distributed: bool = False):
     """Process-wide JAX settings, done only in the entry point."""
     import jax
+
+    if distributed:
+        jax.distributed.initialize()
 
     jax.config.update("jax_default_matmul_precision", cfg.matmul_precision)
     if compile_cache:
@@ -607,9 +707,10 @@ def setup_jax(cfg, compile_cache: bool):
 
 
 def main(argv=None):
+    args = parse_args(argv)
+    setup_host_devices()
     from mjx_posture.config import ConfigError
 
-    args = parse_args(argv)
     try:
         cfg = resolve_config(args)
     except ConfigError as e:
@@ -626,8 +727,16 @@ def main(argv=None):
         raise SystemExit(f"--resume: no checkpoints/latest in {out}")
     if not args.resume and (out / "checkpoints").is_dir() and any((out / "checkpoints").iterdir()):
         raise SystemExit(f"{out} already holds a run; use --resume to continue it or another --out")
-    setup_jax(cfg, not args.no_compile_cache)
-    trainer = Trainer(cfg, out, progress=not args.no_progress)
+    setup_jax(cfg, not args.no_compile_cache, args.distributed)
+    try:
+        trainer = Trainer(cfg, out, progress=not args.no_progress, devices=args.devices)
+    except ValueError as e:
+        raise SystemExit(f"error: {e}") from None
+    if not args.no_progress:
+        import jax
+
+        print(f"{cfg.num_seeds} seed(s) x {cfg.num_envs} envs on {trainer.num_devices} "
+              f"{jax.devices()[0].platform} device(s)", file=sys.stderr)
     trainer.run(resume=args.resume, checkpoint_every=args.checkpoint_every)
     print(f"done: {out} (checkpoints: {', '.join(__import__('mjx_posture.checkpoint', fromlist=['x']).available(out))})")
     return 0

@@ -82,5 +82,5 @@ def smoke_run(tmp_path_factory):
 
     cfg = C.load(Path(__file__).parent.parent / "configs" / "smoke.yaml", SMOKE_OVERRIDES)
     out = tmp_path_factory.mktemp("smoke_run")
-    Trainer(cfg, out, progress=False).run(checkpoint_every=1)
+    Trainer(cfg, out, progress=False, devices=1).run(checkpoint_every=1)
     return out, cfg

@@ -84,20 +84,23 @@ def test_critic_shape_and_name():
 
 # -------------------------------------------------------------------------- replay
 def test_replay_ring_and_sampling():
-    buf = replay.init(10, 3, 2)
-    for i in range(4):  # 4 x 3 = 12 transitions into 10 slots
+    buf = replay.init(capacity=10, num_envs=3, obs_size=3, action_size=2)  # 3 rows of 3 envs
+    assert (buf.rows, buf.num_envs) == (3, 3)
+    for i in range(4):  # 4 rows into 3: the oldest row is overwritten
         b = replay.Transition(obs=jnp.full((3, 3), i), action=jnp.full((3, 2), i),
                               reward=jnp.arange(3.0) + 10 * i, next_obs=jnp.full((3, 3), i + 1),
                               terminal=jnp.array([0.0, 1.0, 0.0]))
         buf = replay.insert(buf, b)
-    assert int(buf.size) == 10 and int(buf.ptr) == 2
-    r = np.asarray(buf.data.reward)
-    assert (r[9], r[0], r[1], r[2]) == (30, 31, 32, 2)  # the two oldest overwritten
-    s = replay.sample(buf, jax.random.PRNGKey(0), 64)
-    assert s.obs.shape == (64, 3) and s.terminal.shape == (64,)
+    assert int(buf.size) == 9 and int(buf.row) == 1
+    np.testing.assert_array_equal(np.asarray(buf.data.reward[:, 0]), [30, 10, 20])
+    s = replay.sample(buf, jax.random.PRNGKey(0), 256)
+    assert s.obs.shape == (256, 3) and s.terminal.shape == (256,)
     np.testing.assert_array_equal(np.asarray(s.next_obs[:, 0]), np.asarray(s.obs[:, 0]) + 1)
-    with pytest.raises(ValueError, match="cannot insert"):
-        replay.insert(buf, jax.tree_util.tree_map(lambda x: jnp.concatenate([x] * 4), b))
+    # terminal follows the env column it was stored with
+    np.testing.assert_array_equal(np.asarray(s.terminal), (np.asarray(s.reward) % 10 == 1).astype(float))
+    assert set(np.unique(np.asarray(s.obs[:, 0]))) == {1.0, 2.0, 3.0}  # row 0 (i=0) is gone
+    with pytest.raises(ValueError, match="one transition per env"):
+        replay.insert(buf, jax.tree_util.tree_map(lambda x: x[:2], b))
 
 
 # ------------------------------------------------------------------- masked updates
@@ -179,7 +182,7 @@ def toy_run(tmp_path_factory):
     cfg = toy_config(stages=[dict(name="s1", episodes=900, cycle_policies=True, cycle_every=150),
                              dict(name="s2", episodes=600, train=["coordinator", "ptanh"],
                                   selection="reward", init_from="best_median10")])
-    tr = Trainer(cfg, out, env=PointReach(), progress=False)
+    tr = Trainer(cfg, out, env=PointReach(), progress=False, devices=1)
     tr.run(checkpoint_every=1000)
     with (out / "metrics.csv").open() as f:
         rows = list(csv.DictReader(f))
@@ -228,9 +231,9 @@ def test_resume_reproduces_uninterrupted_run(tmp_path):
     cfg = toy_config(num_envs=8, chunk_steps=50, stages=[dict(name="s1", episodes=60),
                                                          dict(name="s2", episodes=30, train=["coordinator"])])
     a, b = tmp_path / "a", tmp_path / "b"
-    Trainer(cfg, a, env=PointReach(), progress=False).run(checkpoint_every=1)
-    Trainer(cfg, b, env=PointReach(), progress=False).run(checkpoint_every=1, stop_after_chunks=5)
-    Trainer(cfg, b, env=PointReach(), progress=False).run(resume=True, checkpoint_every=1)
+    Trainer(cfg, a, env=PointReach(), progress=False, devices=1).run(checkpoint_every=1)
+    Trainer(cfg, b, env=PointReach(), progress=False, devices=1).run(checkpoint_every=1, stop_after_chunks=5)
+    Trainer(cfg, b, env=PointReach(), progress=False, devices=1).run(resume=True, checkpoint_every=1)
 
     def rows(p):
         with (p / "metrics.csv").open() as f:
@@ -241,7 +244,7 @@ def test_resume_reproduces_uninterrupted_run(tmp_path):
 
 def test_seeds_train_independently(tmp_path):
     cfg = toy_config(num_seeds=3, num_envs=8, chunk_steps=50, stages=[dict(name="s1", episodes=40)])
-    Trainer(cfg, tmp_path, env=PointReach(), progress=False).run(checkpoint_every=100)
+    Trainer(cfg, tmp_path, env=PointReach(), progress=False, devices=1).run(checkpoint_every=100)
     with (tmp_path / "metrics.csv").open() as f:
         rows = list(csv.DictReader(f))
     seeds = {r["seed"] for r in rows}

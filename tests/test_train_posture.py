@@ -27,8 +27,8 @@ def test_smoke_run_writes_the_paper_checkpoints(smoke_run):
 
 def test_resume_after_kill_reproduces_metrics(smoke_run, tmp_path):
     out, cfg = smoke_run
-    Trainer(cfg, tmp_path, progress=False).run(checkpoint_every=1, stop_after_chunks=3)
+    Trainer(cfg, tmp_path, progress=False, devices=1).run(checkpoint_every=1, stop_after_chunks=3)
     killed = _rows(tmp_path)
     assert len(killed) == 3
-    Trainer(cfg, tmp_path, progress=False).run(resume=True, checkpoint_every=1)
+    Trainer(cfg, tmp_path, progress=False, devices=1).run(resume=True, checkpoint_every=1)
     assert _rows(tmp_path) == _rows(out)

@@ -1,0 +1,100 @@
+"""Sharding envs, replay and gradient batches over devices (4 CPU devices here)."""
+
+from __future__ import annotations
+
+import csv
+
+import jax
+import numpy as np
+import pytest
+
+from mjx_posture.toy_env import PointReach
+from mjx_posture.train import TIMING_FIELDS, Trainer, carry_shardings
+from test_learning import toy_config
+
+NUMERIC = ("episode_return_mean", "episode_return_max", "standing_time_mean", "standing_time_max",
+           "critic_loss", "actor_loss", "q_mean", "best_reward", "best_mean10", "best_median10")
+
+
+def test_four_cpu_devices_are_available():
+    assert len(jax.devices()) >= 4  # XLA_FLAGS in conftest
+
+
+def _metrics(path):
+    with (path / "metrics.csv").open() as f:
+        return list(csv.DictReader(f))
+
+
+def test_sharded_training_matches_one_device(tmp_path):
+    cfg = toy_config(num_envs=16, chunk_steps=50, ddpg=dict(
+        batch_size=64, buffer_size=8000, warmup_steps=200, updates_per_step=2, actor_lr=1e-3,
+        critic_lr=1e-3, noise_sigma=0.1), stages=[dict(name="s1", episodes=150, cycle_policies=True,
+                                                       cycle_every=40)])
+    one, four = tmp_path / "one", tmp_path / "four"
+    t1 = Trainer(cfg, one, env=PointReach(), progress=False, devices=1)
+    t1.run(checkpoint_every=100)
+    t4 = Trainer(cfg, four, env=PointReach(), progress=False, devices=4)
+    assert t4.num_devices == 4
+    carry = t4.run(checkpoint_every=100)
+    # The envs and the replay buffer really are split over the devices.
+    assert len(carry.env.obs.sharding.device_set) == 4
+    assert carry.buffer.data.obs.sharding.shard_shape(carry.buffer.data.obs.shape)[2] == 4
+    a, b = _metrics(one), _metrics(four)
+    assert len(a) == len(b) >= 3
+    for ra, rb in zip(a, b):
+        assert {k: v for k, v in ra.items() if k not in TIMING_FIELDS + NUMERIC} == \
+               {k: v for k, v in rb.items() if k not in TIMING_FIELDS + NUMERIC}
+        for k in NUMERIC:
+            if ra[k] == "":
+                assert rb[k] == ""
+                continue
+            assert float(rb[k]) == pytest.approx(float(ra[k]), rel=2e-3, abs=1e-4), (ra["chunk"], k)
+
+
+def test_indivisible_config_fails_clearly(tmp_path):
+    cfg = toy_config(num_envs=6, ddpg=dict(batch_size=64, buffer_size=600))
+    with pytest.raises(ValueError, match=r"num_envs = 6 cannot be split evenly over 4 devices"):
+        Trainer(cfg, tmp_path, env=PointReach(), progress=False, devices=4)
+    with pytest.raises(ValueError, match=r"ddpg.batch_size = 63"):
+        Trainer(toy_config(num_envs=8, ddpg=dict(batch_size=63, buffer_size=800)), tmp_path,
+                env=PointReach(), progress=False, devices=4)
+    with pytest.raises(ValueError, match="device"):
+        Trainer(cfg, tmp_path, env=PointReach(), progress=False, devices=64)
+    # By default the largest number of devices that divides the work.
+    assert Trainer(cfg, tmp_path, env=PointReach(), progress=False).num_devices == 2
+
+
+def test_cli_reports_indivisible_devices(tmp_path):
+    from mjx_posture.train import main
+
+    with pytest.raises(SystemExit, match=r"--devices 3: num_envs = 16 and ddpg.batch_size = 64 cannot be split"):
+        main(["--config", "configs/smoke.yaml", "--devices", "3", "--out", str(tmp_path / "r")])
+
+
+def test_carry_shardings_cover_envs_and_replay():
+    from mjx_posture.train import build, make_mesh
+
+    cfg = toy_config(num_envs=8, ddpg=dict(batch_size=64, buffer_size=800))
+    mesh = make_mesh(4, 8, 64)
+    _, _, init, _, _ = build(cfg, PointReach(), mesh)
+    shape = jax.eval_shape(jax.vmap(init), jax.random.split(jax.random.PRNGKey(0), 1))
+    sh = carry_shardings(shape, mesh)
+    assert sh.env.obs.spec == jax.sharding.PartitionSpec(None, "dev")
+    assert sh.buffer.data.reward.spec == jax.sharding.PartitionSpec(None, None, "dev")
+    assert sh.ts.actor["coordinator"]["dense_0"]["kernel"].spec == jax.sharding.PartitionSpec()
+
+
+def test_sharded_evaluation_matches(env):
+    from mjx_posture.evaluate import Evaluator, build_trials
+    import jax.numpy as jnp
+
+    class ConstAgent:
+        def policy(self, actor, norm, obs, details=False):
+            return jnp.full(obs.shape[:-1] + (22,), 0.05)
+
+    trials = build_trials(["drop"], 1, (10638,))
+    one = Evaluator(env, ConstAgent(), horizon=3.0, block=4, devices=1).standing_times({}, None, trials)
+    four = Evaluator(env, ConstAgent(), horizon=3.0, block=4, devices=4).standing_times({}, None, trials)
+    np.testing.assert_allclose(four, one, atol=0.0101)  # at most one control step apart
+    with pytest.raises(ValueError, match="--block 6 cannot be split evenly over 4 devices"):
+        Evaluator(env, ConstAgent(), horizon=3.0, block=6, devices=4)
