@@ -46,7 +46,7 @@ def machine_info() -> dict:
 
 
 def bench_mjx(batch: int, steps: int, repeats: int, substeps: int, tendon: str,
-              contact: str) -> dict:
+              contact: str, devices: int = 1) -> dict:
     import jax
     import jax.numpy as jnp
 
@@ -54,6 +54,13 @@ def bench_mjx(batch: int, steps: int, repeats: int, substeps: int, tendon: str,
 
     env = make_env(auto_reset=True, substeps=substeps, tendon=tendon, contact=contact)
     step = jax.vmap(env.step)
+    shard = None
+    if devices > 1:
+        from jax.sharding import Mesh, NamedSharding, PartitionSpec as P
+
+        if batch % devices:
+            raise SystemExit(f"--batch {batch} is not divisible by --devices {devices}")
+        shard = NamedSharding(Mesh(np.array(jax.devices()[:devices]), ("dev",)), P("dev"))
 
     def run(states, key):
         def body(s, k):
@@ -63,9 +70,10 @@ def bench_mjx(batch: int, steps: int, repeats: int, substeps: int, tendon: str,
         s, _ = jax.lax.scan(body, states, jax.random.split(key, steps))
         return s
 
-    states = jax.jit(jax.vmap(env.reset))(jax.random.split(jax.random.PRNGKey(0), batch))
+    states = jax.jit(jax.vmap(env.reset), out_shardings=shard)(
+        jax.random.split(jax.random.PRNGKey(0), batch))
     t0 = time.perf_counter()
-    fn = jax.jit(run, donate_argnums=0).lower(states, jax.random.PRNGKey(1)).compile()
+    fn = jax.jit(run, donate_argnums=0, out_shardings=shard).lower(states, jax.random.PRNGKey(1)).compile()
     compile_s = time.perf_counter() - t0
     states = fn(states, jax.random.PRNGKey(1))
     jax.block_until_ready(states)
@@ -78,7 +86,7 @@ def bench_mjx(batch: int, steps: int, repeats: int, substeps: int, tendon: str,
     nonfinite = float(jnp.sum(states.info["nonfinite"]))
     t = statistics.median(times)
     return dict(backend="mjx", batch=batch, steps=steps, substeps=substeps, tendon=tendon,
-                contact=contact, compile_s=compile_s, seconds=t,
+                contact=contact, devices=devices, compile_s=compile_s, seconds=t,
                 steps_per_s=batch * steps / t, physics_steps_per_s=batch * steps * substeps / t,
                 nonfinite_envs=nonfinite)
 
@@ -117,10 +125,11 @@ def bench_native(batch: int, steps: int, repeats: int, substeps: int) -> dict:
 
 
 def table(rows) -> str:
-    out = ["| backend | contact | batch | env steps/s | physics steps/s | compile s |",
-           "|---|---|---:|---:|---:|---:|"]
+    out = ["| backend | contact | devices/threads | batch | env steps/s | physics steps/s | compile s |",
+           "|---|---|---:|---:|---:|---:|---:|"]
     for r in rows:
-        out.append(f"| {r['backend']} | {r['contact']} | {r['batch']} | {r['steps_per_s']:,.0f} | "
+        par = r.get("devices", r.get("threads", 1))
+        out.append(f"| {r['backend']} | {r['contact']} | {par} | {r['batch']} | {r['steps_per_s']:,.0f} | "
                    f"{r['physics_steps_per_s']:,.0f} | {r['compile_s']:.1f} |")
     return "\n".join(out)
 
@@ -134,14 +143,20 @@ def main(argv=None):
     ap.add_argument("--substeps", type=int, default=10)
     ap.add_argument("--tendon", choices=["elastic", "rigid"], default="elastic")
     ap.add_argument("--contact", choices=["hunt_crossley", "mujoco"], default="hunt_crossley")
+    ap.add_argument("--devices", type=int, default=1,
+                    help="mjx: shard the batch over N devices (on a CPU, N cores)")
     ap.add_argument("--out", type=Path, help="write results JSON here")
     args = ap.parse_args(argv)
+    if args.devices > 1 and "xla_force_host_platform_device_count" not in os.environ.get("XLA_FLAGS", ""):
+        os.environ["XLA_FLAGS"] = (os.environ.get("XLA_FLAGS", "")
+                                   + f" --xla_force_host_platform_device_count={args.devices}")
     info = machine_info()
     print(json.dumps(info))
     rows = []
     for b in args.batch:
         if args.backend == "mjx":
-            r = bench_mjx(b, args.steps, args.repeats, args.substeps, args.tendon, args.contact)
+            r = bench_mjx(b, args.steps, args.repeats, args.substeps, args.tendon, args.contact,
+                          args.devices)
         else:
             r = bench_native(b, args.steps, args.repeats, args.substeps)
         rows.append(r)

@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import statistics
 import sys
 import time
@@ -20,18 +21,22 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 from env_throughput import machine_info  # noqa: E402
 
 
-def bench(cfg, repeats: int) -> dict:
+def bench(cfg, repeats: int, devices: int) -> dict:
     import jax
     import numpy as np
 
     from mjx_posture import schedule
-    from mjx_posture.train import build
+    from mjx_posture.train import build, carry_shardings, make_mesh
 
-    _, _, init, chunk, _ = build(cfg)
+    mesh = make_mesh(devices, cfg.num_envs, cfg.ddpg.batch_size)
+    _, _, init, chunk, _ = build(cfg, mesh=mesh)
     spec = jax.tree_util.tree_map(lambda x: x[None], schedule.StageSpec.from_config(cfg.stages[0]))
-    carry = jax.jit(jax.vmap(init))(jax.random.PRNGKey(0)[None])
+    keys = jax.random.PRNGKey(0)[None]
+    sh = None if mesh is None else carry_shardings(jax.eval_shape(jax.vmap(init), keys), mesh)
+    carry = jax.jit(jax.vmap(init), out_shardings=sh)(keys)
     t0 = time.perf_counter()
-    fn = jax.jit(jax.vmap(chunk), donate_argnums=0).lower(carry, spec).compile()
+    fn = jax.jit(jax.vmap(chunk), donate_argnums=0, in_shardings=None if sh is None else (sh, None),
+                 out_shardings=None if sh is None else (sh, None)).lower(carry, spec).compile()
     compile_s = time.perf_counter() - t0
     for _ in range(2):  # past warm-up and a first batch in the buffer: updates run from here on
         carry, stats = fn(carry, spec)
@@ -45,7 +50,7 @@ def bench(cfg, repeats: int) -> dict:
         ups.append(int(np.asarray(stats["updates"]).sum()))
     t = statistics.median(times)
     n_steps = cfg.num_envs * cfg.chunk_steps
-    return dict(num_envs=cfg.num_envs, batch_size=cfg.ddpg.batch_size,
+    return dict(num_envs=cfg.num_envs, batch_size=cfg.ddpg.batch_size, devices=devices,
                 updates_per_step=cfg.ddpg.updates_per_step, chunk_steps=cfg.chunk_steps,
                 compile_s=compile_s, seconds=t, env_steps_per_s=n_steps / t,
                 updates_per_s=statistics.median(ups) / t)
@@ -60,8 +65,12 @@ def main(argv=None):
     ap.add_argument("--chunk-steps", type=int, default=50)
     ap.add_argument("--repeats", type=int, default=3)
     ap.add_argument("--set", dest="overrides", action="append", default=[])
+    ap.add_argument("--devices", type=int, default=1, help="shard envs/replay/batches over N devices")
     ap.add_argument("--out", type=Path)
     args = ap.parse_args(argv)
+    if args.devices > 1 and "xla_force_host_platform_device_count" not in os.environ.get("XLA_FLAGS", ""):
+        os.environ["XLA_FLAGS"] = (os.environ.get("XLA_FLAGS", "")
+                                   + f" --xla_force_host_platform_device_count={args.devices}")
     info = machine_info()
     print(json.dumps(info))
     rows = []
@@ -70,14 +79,14 @@ def main(argv=None):
         # Warm-up ends within the first chunk and the buffer is big enough for it.
         buf = max(cfg.ddpg.batch_size, n * args.chunk_steps * 2)
         cfg = C.apply_overrides(cfg, [f"ddpg.warmup_steps={n}", f"ddpg.buffer_size={max(buf, 10 * n)}"])
-        r = bench(cfg, args.repeats)
+        r = bench(cfg, args.repeats, args.devices)
         r["config"] = str(args.config)
         rows.append(r)
         print(json.dumps(r), flush=True)
-    print("| config | envs | batch | updates/step | env steps/s | updates/s | compile s |")
-    print("|---|---:|---:|---:|---:|---:|---:|")
+    print("| config | devices | envs | batch | updates/step | env steps/s | updates/s | compile s |")
+    print("|---|---:|---:|---:|---:|---:|---:|---:|")
     for r in rows:
-        print(f"| {Path(r['config']).name} | {r['num_envs']} | {r['batch_size']} | {r['updates_per_step']} | "
+        print(f"| {Path(r['config']).name} | {r['devices']} | {r['num_envs']} | {r['batch_size']} | {r['updates_per_step']} | "
               f"{r['env_steps_per_s']:,.0f} | {r['updates_per_s']:,.0f} | {r['compile_s']:.1f} |")
     if args.out:
         args.out.parent.mkdir(parents=True, exist_ok=True)

@@ -10,7 +10,6 @@ from __future__ import annotations
 
 from typing import Mapping
 
-import flax.linen as nn
 import jax
 import jax.numpy as jnp
 import optax
@@ -47,10 +46,6 @@ class Normalizer:
 
     def __call__(self, obs):
         return jnp.clip((obs - self.mean) / jnp.sqrt(self.var + 1e-6), -10.0, 10.0)
-
-
-def identity_normalizer(size: int) -> Normalizer:
-    return Normalizer.create(size)
 
 
 @struct.dataclass

@@ -132,13 +132,13 @@ def _smooth_dynamics(m: mjx.Model, d: mjx.Data) -> mjx.Data:
 
 
 def contact_forces_world(m: mjx.Model, d: mjx.Data) -> jax.Array:
-    """(ncon, 3) contact force on the foot, world frame (N), from the last solve."""
+    """(ncon, 3) contact force on the foot, world frame (N), from the last solve.
+
+    Each pair is (floor, sphere), so MuJoCo's contact force (on geom2, normal from geom1
+    to geom2) is the force on the foot."""
     ncon = d._impl.contact.dist.shape[0]
-    f = jnp.stack([mjx_support.contact_force(m, d, i, to_world_frame=True)[:3]
-                   for i in range(ncon)])
-    # contact_force is the force on geom2 (the sphere) expressed in the contact frame,
-    # whose normal points from geom1 (floor) to geom2; world-frame rows follow.
-    return f
+    return jnp.stack([mjx_support.contact_force(m, d, i, to_world_frame=True)[:3]
+                      for i in range(ncon)])
 
 
 def foot_grf(info: ModelInfo, m: mjx.Model, d: mjx.Data) -> jax.Array:

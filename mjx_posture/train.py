@@ -247,6 +247,11 @@ def make_mesh(devices: int | None, num_envs: int, batch_size: int):
 
     local = jax.local_devices()
     if devices is None:
+        # Accelerators: as many as divide the work. CPU "devices" are opt-in (--devices):
+        # XLA's CPU runtime (jaxlib 0.10) can hang with several host devices and large
+        # per-device batches (seen at >= 256 envs per device on 2 cores).
+        if local[0].platform == "cpu":
+            return None
         devices = max(d for d in range(1, len(local) + 1)
                       if num_envs % d == 0 and batch_size % d == 0)
     else:
@@ -284,9 +289,9 @@ class Trainer:
     """Drives the compiled chunks: stages, checkpoints, metrics, progress, resume.
 
     ``devices``: how many local devices to spread the environments (and the replay
-    buffer, and each gradient batch) over; None picks the most that divide
-    ``num_envs`` and ``batch_size``. The results equal the one-device run's up to the
-    order of floating-point reductions.
+    buffer, and each gradient batch) over; None picks the most accelerators that divide
+    ``num_envs`` and ``batch_size`` (1 on a CPU). The results equal the one-device
+    run's up to the order of floating-point reductions.
     """
 
     def __init__(self, cfg, out: Path, env=None, progress: bool = True, devices: int | None = None):
@@ -649,8 +654,8 @@ def parse_args(argv=None):
     ap.add_argument("--seeds", type=int, help="train N independent agents in one program")
     ap.add_argument("--devices", type=int,
                     help="spread envs, replay and gradient batches over N devices (default: all "
-                         "local devices that divide num_envs and batch_size; on a CPU each core "
-                         "is a device)")
+                         "local accelerators that divide num_envs and batch_size; on a CPU, 1; "
+                         "--devices 2 on a 2-core CPU runs one device per core)")
     ap.add_argument("--distributed", action="store_true",
                     help="call jax.distributed.initialize() first (one process per host; see README)")
     ap.add_argument("--resume", action="store_true", help="continue a killed run from checkpoints/latest")
@@ -681,14 +686,12 @@ def default_config_path() -> Path:
     raise SystemExit("no --config given and the built-in configs/smoke.yaml is missing")
 
 
-def setup_host_devices():
-    """On a CPU, make each core an XLA device (envs are then sharded over the cores).
-
-    Must run before JAX initialises its backends; leaves an explicit setting alone."""
+def setup_host_devices(n: int | None):
+    """Let ``--devices N`` work on a CPU: expose N host devices to XLA (each then runs on
+    its own thread). Must run before JAX initialises; an explicit setting wins."""
     flags = os.environ.get("XLA_FLAGS", "")
-    if "xla_force_host_platform_device_count" not in flags:
-        n = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count()
-        os.environ["XLA_FLAGS"] = f"{flags} --xla_force_host_platform_device_count={max(1, n or 1)}".strip()
+    if n and n > 1 and "xla_force_host_platform_device_count" not in flags:
+        os.environ["XLA_FLAGS"] = f"{flags} --xla_force_host_platform_device_count={n}".strip()
 
 
 def setup_jax(cfg, compile_cache: bool, distributed: bool = False):
@@ -708,7 +711,7 @@ def setup_jax(cfg, compile_cache: bool, distributed: bool = False):
 
 def main(argv=None):
     args = parse_args(argv)
-    setup_host_devices()
+    setup_host_devices(args.devices)
     from mjx_posture.config import ConfigError
 
     try:

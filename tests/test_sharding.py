@@ -60,8 +60,8 @@ def test_indivisible_config_fails_clearly(tmp_path):
                 env=PointReach(), progress=False, devices=4)
     with pytest.raises(ValueError, match="device"):
         Trainer(cfg, tmp_path, env=PointReach(), progress=False, devices=64)
-    # By default the largest number of devices that divides the work.
-    assert Trainer(cfg, tmp_path, env=PointReach(), progress=False).num_devices == 2
+    # On a CPU several devices are opt-in.
+    assert Trainer(cfg, tmp_path, env=PointReach(), progress=False).num_devices == 1
 
 
 def test_cli_reports_indivisible_devices(tmp_path):
