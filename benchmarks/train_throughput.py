@@ -52,6 +52,7 @@ def bench(cfg, repeats: int, devices: int) -> dict:
     n_steps = cfg.num_envs * cfg.chunk_steps
     return dict(num_envs=cfg.num_envs, batch_size=cfg.ddpg.batch_size, devices=devices,
                 updates_per_step=cfg.ddpg.updates_per_step, chunk_steps=cfg.chunk_steps,
+                buffer_size=cfg.ddpg.buffer_size,
                 compile_s=compile_s, seconds=t, env_steps_per_s=n_steps / t,
                 updates_per_s=statistics.median(ups) / t)
 
@@ -76,9 +77,10 @@ def main(argv=None):
     rows = []
     for n in args.envs:
         cfg = C.load(args.config, args.overrides + [f"num_envs={n}", f"chunk_steps={args.chunk_steps}"])
-        # Warm-up ends within the first chunk and the buffer is big enough for it.
-        buf = max(cfg.ddpg.batch_size, n * args.chunk_steps * 2)
-        cfg = C.apply_overrides(cfg, [f"ddpg.warmup_steps={n}", f"ddpg.buffer_size={max(buf, 10 * n)}"])
+        # Warm-up ends within the first chunk; the config's buffer size is kept (the
+        # paper's 1e6 included), raised only if too small for two chunks of rows.
+        buf = max(cfg.ddpg.buffer_size, cfg.ddpg.batch_size, n * args.chunk_steps * 2)
+        cfg = C.apply_overrides(cfg, [f"ddpg.warmup_steps={n}", f"ddpg.buffer_size={buf}"])
         r = bench(cfg, args.repeats, args.devices)
         r["config"] = str(args.config)
         rows.append(r)

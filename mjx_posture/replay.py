@@ -76,3 +76,21 @@ def sample(state: ReplayState, key, batch_size: int) -> Transition:
     r = jax.random.randint(k_row, (batch_size,), 0, jnp.maximum(state.rows_filled, 1))
     e = jax.random.randint(k_env, (batch_size,), 0, state.num_envs)
     return jax.tree_util.tree_map(lambda buf: buf[r, e], state.data)
+
+
+def sample_then_insert(state: ReplayState, key, batch_size: int,
+                       batch: Transition) -> tuple[Transition, ReplayState]:
+    """``sample`` the buffer as it is, then ``insert`` ``batch`` (so the sample never
+    holds the new row).
+
+    Inside a compiled loop XLA writes the row in place only if it can see that every
+    gather from the buffer happens before the write; otherwise it copies the whole
+    buffer each iteration (1.5 GB for 1e6 posture transitions). The written row is made
+    to depend on the sample through an exact zero (the stored values are finite), which
+    orders the reads first.
+    """
+    sample_ = sample(state, key, batch_size)
+    total = sum(jnp.sum(x.astype(jnp.float32)) for x in jax.tree_util.tree_leaves(sample_))
+    zero = jnp.where(jnp.isfinite(total), total, 0.0) * 0.0
+    batch = jax.tree_util.tree_map(lambda x: x + zero.astype(x.dtype), batch)
+    return sample_, insert(state, batch)

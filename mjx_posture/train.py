@@ -171,25 +171,27 @@ def build(cfg, env=None, mesh=None):
                   & jnp.all(jnp.isfinite(trans.reward)))
         halted = carry.halted | ~finite
         trans = jax.tree_util.tree_map(lambda x: jnp.where(halted, jnp.zeros_like(x), x), trans)
-        buffer = replay.insert(carry.buffer, trans)
+        # This iteration's batches come from the buffer as it was before this row,
+        # drawn at once outside the update loop: a buffer captured by the loop (or the
+        # cond) becomes one of its operands, which makes XLA copy it every iteration.
+        batches, buffer = replay.sample_then_insert(carry.buffer, k_upd, U * bs, trans)
+        batches = jax.tree_util.tree_map(lambda x: x.reshape((U, bs) + x.shape[1:]), batches)
         learn = spec.enabled & ~halted
         if cfg.network.normalize_obs:
             ts = ts.replace(norm=jax.tree_util.tree_map(
                 lambda a, b: jnp.where(learn, a, b), ts.norm.update(trans.obs), ts.norm))
         noise = jnp.where(done[:, None], 0.0, noise)
-        can_update = (buffer.size >= bs) & ~warm & learn
+        can_update = (carry.buffer.size >= bs) & ~warm & learn
 
         def do_updates(ts):
-            def one(i, c):
-                ts, k, acc = c
-                k, ks = jax.random.split(k)
+            def one(c, batch):
+                ts, i, acc = c
                 active = schedule.active_policy(spec, carry.stage_updates + i, K)
-                batch = constrain_batch(replay.sample(buffer, ks, bs))
-                ts, m = agent.update(ts, batch, spec, active)
-                return ts, k, jax.tree_util.tree_map(jnp.add, acc, m)
+                ts, m = agent.update(ts, constrain_batch(batch), spec, active)
+                return (ts, i + 1, jax.tree_util.tree_map(jnp.add, acc, m)), None
 
             zero = dict(critic_loss=jnp.zeros(()), actor_loss=jnp.zeros(()), q_mean=jnp.zeros(()))
-            ts, _, acc = jax.lax.fori_loop(0, U, one, (ts, k_upd, zero))
+            (ts, _, acc), _ = jax.lax.scan(one, (ts, jnp.zeros((), jnp.int32), zero), batches)
             return ts, acc
 
         def skip(ts):
@@ -471,6 +473,25 @@ class Trainer:
         return carry.replace(ts=ts.replace(actor=actor, norm=norm))
 
     # ---------------------------------------------------------------------- stages
+    def progress_fraction(self, stats) -> float:
+        """Share of all stage budgets done (0..1), counting each stage of each seed as
+        one unit and, inside a stage, whichever budget (episodes or env steps) is nearer
+        its end - so the progress bar's ETA holds for either kind of budget."""
+        n_st = len(self.cfg.stages)
+        eps = np.asarray(stats["total_episodes"])
+        steps = np.asarray(stats["iterations"]) * self.cfg.num_envs
+        done = 0.0
+        for s in range(self.cfg.num_seeds):
+            if self.finished[s]:
+                done += n_st
+                continue
+            stage = self.cfg.stages[self.stage_idx[s]]
+            frac = (eps[s] - self.stage_start_episodes[s]) / max(stage.episodes, 1)
+            if stage.env_steps:
+                frac = max(frac, (steps[s] - self.stage_start_steps[s]) / stage.env_steps)
+            done += self.stage_idx[s] + min(frac, 1.0)
+        return done / (n_st * self.cfg.num_seeds)
+
     def advance_stages(self, carry, stats):
         S = self.cfg.num_seeds
         reset = np.zeros(S, bool)
@@ -555,8 +576,7 @@ class Trainer:
             cfgmod.dump(self.cfg, self.out / "config.yaml")
             with metrics_path.open("w", newline="") as f:
                 csv.DictWriter(f, METRIC_FIELDS).writeheader()
-        total_eps = sum(s.episodes for s in self.cfg.stages) * self.cfg.num_seeds
-        bar = _progress(total_eps, self.progress)
+        bar = _progress(self.progress)
         t_lower = time.perf_counter()
         if self._compiled is None:
             self._compiled = self._chunk.lower(carry, self.spec_batch()).compile()
@@ -588,9 +608,10 @@ class Trainer:
                 for r in rows:
                     w.writerow(r)
             self.save_bests(carry, stats)
+            if bar is not None:
+                bar.n = round(100.0 * self.progress_fraction(stats), 2)
             carry = self.advance_stages(carry, stats)
             if bar is not None:
-                bar.n = min(int(np.asarray(stats["total_episodes"]).sum()), total_eps)
                 bar.set_postfix_str(_postfix(rows), refresh=True)
             chunks_run += 1
             if stop_after_chunks is not None and chunks_run >= stop_after_chunks:
@@ -614,17 +635,19 @@ class Trainer:
             w.writerows(keep)
 
 
-def _progress(total, enabled):
+def _progress(enabled):
     if not enabled:
         return None
     from tqdm import tqdm
 
-    return tqdm(total=total, unit="ep", dynamic_ncols=True, smoothing=0.1)
+    # Percent of the stage budgets (episodes or env steps, whichever ends a stage).
+    return tqdm(total=100.0, unit="%", dynamic_ncols=True, smoothing=0.1,
+                bar_format="{l_bar}{bar}| {n:.1f}/100% [{elapsed}<{remaining}{postfix}]")
 
 
 def _postfix(rows):
     r = rows[0]
-    parts = [f"stage={r['stage']}"]
+    parts = [f"stage={r['stage']}", f"ep={r['episodes']}"]
     if r["episode_return_mean"] != "":
         parts.append(f"R={r['episode_return_mean']:.2f}")
         parts.append(f"T={r['standing_time_mean']:.2f}s")

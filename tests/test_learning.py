@@ -103,6 +103,32 @@ def test_replay_ring_and_sampling():
         replay.insert(buf, jax.tree_util.tree_map(lambda x: x[:2], b))
 
 
+def test_sample_then_insert_reads_before_writing():
+    buf = replay.init(capacity=6, num_envs=2, obs_size=1, action_size=1)
+    row = lambda v: replay.Transition(obs=jnp.full((2, 1), v), action=jnp.full((2, 1), v),  # noqa: E731
+                                      reward=jnp.full(2, v), next_obs=jnp.full((2, 1), v),
+                                      terminal=jnp.zeros(2))
+    buf = replay.insert(buf, row(1.0))
+    s, buf = replay.sample_then_insert(buf, jax.random.PRNGKey(0), 64, row(2.5))
+    assert set(np.unique(np.asarray(s.reward))) == {1.0}  # the new row is not in the sample
+    np.testing.assert_array_equal(np.asarray(buf.data.reward[:2]), [[1.0, 1.0], [2.5, 2.5]])
+    assert int(buf.size) == 4
+
+
+@pytest.mark.parametrize("updates_per_step", [1, 2])
+def test_training_loop_writes_the_replay_buffer_in_place(tmp_path, updates_per_step):
+    """A copy of the buffer per iteration once cost 280 ms at the paper's 1e6 transitions
+    on a CPU; the compiled chunk must hold no copy of a buffer-sized array."""
+    cfg = toy_config(num_envs=8, chunk_steps=4, ddpg=dict(
+        batch_size=16, buffer_size=8000, warmup_steps=8, updates_per_step=updates_per_step))
+    tr = Trainer(cfg, tmp_path, env=PointReach(), progress=False, devices=1)
+    carry = tr._init(tr._keys)
+    hlo = tr._chunk.lower(carry, tr.spec_batch()).compile().as_text()
+    rows = 8000 // 8
+    copies = [ln for ln in hlo.splitlines() if f",{rows},8" in ln and " copy(" in ln]
+    assert not copies, copies[:3]
+
+
 # ------------------------------------------------------------------- masked updates
 @pytest.fixture(scope="module")
 def agent_and_batch():
@@ -255,6 +281,22 @@ def test_seeds_train_independently(tmp_path):
 
     tree, _ = ck.load(tmp_path, "best_reward")
     assert tree["actor"]["coordinator"]["dense_0"]["kernel"].shape[0] == 3
+
+
+def test_progress_counts_whichever_budget_ends_the_stage(tmp_path):
+    cfg = toy_config(num_seeds=2, num_envs=8, stages=[
+        dict(name="s1", episodes=100),
+        dict(name="s2", episodes=10**9, env_steps=800)])
+    tr = Trainer(cfg, tmp_path, env=PointReach(), progress=False, devices=1)
+    stats = dict(total_episodes=np.array([50, 100]), iterations=np.array([10, 20]))
+    assert tr.progress_fraction(stats) == pytest.approx((0.5 + 1.0) / 4)
+    tr.stage_idx = [1, 1]
+    tr.stage_start_episodes, tr.stage_start_steps = [100, 100], [80, 160]
+    # Seed 0: 400 of 800 env steps of stage 2 (its episode budget is far off).
+    stats = dict(total_episodes=np.array([150, 120]), iterations=np.array([60, 120]))
+    assert tr.progress_fraction(stats) == pytest.approx((1.5 + 2.0) / 4)
+    tr.finished = [True, True]
+    assert tr.progress_fraction(stats) == 1.0
 
 
 # ------------------------------------------------------------------------- config/CLI
