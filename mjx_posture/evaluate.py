@@ -2,7 +2,7 @@
 
     python -m mjx_posture.evaluate --run runs/NAME [--checkpoint best_median10]
         [--protocol all|drop|noise|incline|oblique] [--horizon 600] --out DIR
-    python -m mjx_posture.evaluate --compare runs/A runs/B ... --out DIR
+    python -m mjx_posture.evaluate --compare runs/A runs/B[:CHECKPOINT] ... --out DIR
 
 Standing duration: seconds until the pelvis first drops below 0.6 m (exact to the
 0.01 s control step), or the horizon if it never does. Every test runs over the paper's
@@ -284,7 +284,9 @@ def parse_args(argv=None):
                                  formatter_class=argparse.RawDescriptionHelpFormatter)
     g = ap.add_mutually_exclusive_group(required=True)
     g.add_argument("--run", type=Path, help="a training run directory")
-    g.add_argument("--compare", type=Path, nargs="+", metavar="RUN", help="several runs side by side")
+    g.add_argument("--compare", nargs="+", metavar="RUN[:CHECKPOINT]",
+                   help="several agents side by side: runs, each optionally with its own "
+                        "checkpoint (runs/it:best_median10 runs/it:refine_best_reward)")
     ap.add_argument("--checkpoint", default="best_median10", help="checkpoint name (default best_median10)")
     ap.add_argument("--protocol", default="all", help=f"all or one of: {', '.join(PROTOCOLS)} (comma-separated ok)")
     ap.add_argument("--horizon", type=float, default=600.0, help="seconds per test (default 600)")
@@ -357,22 +359,41 @@ def evaluate_run(run: Path, checkpoint: str, protocols, args, label_prefix: str)
     return out, episodes, cfg
 
 
+def agents_from(runs, default_checkpoint: str):
+    """``RUN`` or ``RUN:CHECKPOINT`` -> [(run, checkpoint, label)]; the label names the
+    checkpoint only where one was given, and must be unique."""
+    agents = []
+    for r in runs:
+        text = str(r)
+        if ":" in text and not Path(text).is_dir():
+            path, name = text.rsplit(":", 1)
+            agents.append((Path(path), name, f"{Path(path).name}:{name}"))
+        else:
+            agents.append((Path(text), default_checkpoint, Path(text).name))
+    labels = [a[2] for a in agents]
+    dup = sorted({x for x in labels if labels.count(x) > 1})
+    if dup:
+        raise SystemExit(f"--compare: {', '.join(dup)} named twice; give each run a distinct "
+                         "directory name or checkpoint (RUN:CHECKPOINT)")
+    return agents
+
+
 def main(argv=None):
     args = parse_args(argv)
     from mjx_posture import checkpoint as ck
 
     protocols = protocols_from(args.protocol)
-    runs = [args.run] if args.run else args.compare
-    for r in runs:
-        if not (Path(r) / "config.yaml").is_file():
+    agents = agents_from([args.run] if args.run else args.compare, args.checkpoint)
+    for r, name, _ in agents:
+        if not (r / "config.yaml").is_file():
             raise SystemExit(f"{r}: not a training run (no config.yaml)")
         have = ck.available(r)
-        if args.checkpoint not in have:
-            raise SystemExit(f"{r}: no checkpoint {args.checkpoint!r}; available: {', '.join(have) or 'none'}")
+        if name not in have:
+            raise SystemExit(f"{r}: no checkpoint {name!r}; available: {', '.join(have) or 'none'}")
     args.out.mkdir(parents=True, exist_ok=True)
     results, episodes = {}, {}
-    for r in runs:
-        res, eps, _ = evaluate_run(Path(r), args.checkpoint, protocols, args, Path(r).name)
+    for r, name, label in agents:
+        res, eps, _ = evaluate_run(r, name, protocols, args, label)
         results.update(res)
         episodes.update(eps)
     (args.out / "results.json").write_text(json.dumps(results, indent=1))
@@ -380,7 +401,7 @@ def main(argv=None):
     from mjx_posture import export
 
     for label, ep in episodes.items():
-        stem = label.replace("#", "_seed")
+        stem = label.replace("#", "_seed").replace(":", "_")
         export.write_mot(args.out / f"{stem}_episode.mot", ep)
         export.write_npz(args.out / f"{stem}_episode.npz", ep)
     if not args.no_figures:

@@ -38,7 +38,7 @@ def standing_per_agent(results, out: Path):
                             for c in p["conditions"].values()]) for a in agents]
     fig, ax = plt.subplots(figsize=(max(4, 1.4 * len(agents)), 3.6))
     ax.boxplot(data, showmeans=True)
-    ax.set_xticks(range(1, len(agents) + 1), agents, rotation=20)
+    ax.set_xticks(range(1, len(agents) + 1), agents, rotation=25, ha="right")
     ax.set_ylabel("standing duration (s)")
     ax.set_title("standing duration per agent (all tests)")
     ax.grid(alpha=0.3)

@@ -573,16 +573,18 @@ class Trainer:
             carry = self.restore_latest(carry)
             self._truncate_metrics(metrics_path)
         else:
-            cfgmod.dump(self.cfg, self.out / "config.yaml")
             with metrics_path.open("w", newline="") as f:
                 csv.DictWriter(f, METRIC_FIELDS).writeheader()
-        bar = _progress(self.progress)
+        # On --resume too: --set may change what is left (e.g. a stage's budget), and
+        # config.yaml must say what the run finally was.
+        cfgmod.dump(self.cfg, self.out / "config.yaml")
         t_lower = time.perf_counter()
         if self._compiled is None:
             self._compiled = self._chunk.lower(carry, self.spec_batch()).compile()
         self.compile_s = time.perf_counter() - t_lower
         if self.progress:
             print(f"compiled the training chunk in {self.compile_s:.1f} s", file=sys.stderr)
+        bar = _progress(self.progress)  # after the compile, so that its ETA is the run's
         chunks_run = 0
         while not all(self.finished):
             t0 = time.perf_counter()

@@ -165,5 +165,13 @@ def test_missing_checkpoint_and_unknown_protocol(smoke_run, tmp_path):
         evaluate.main(["--run", str(run), "--protocol", "stairs", "--out", str(tmp_path)])
     with pytest.raises(SystemExit, match="not a training run"):
         evaluate.main(["--run", str(tmp_path), "--out", str(tmp_path)])
+    # --compare takes RUN or RUN:CHECKPOINT; each agent's checkpoint is checked.
+    with pytest.raises(SystemExit, match=r"no checkpoint 'nope'; available: .*best_median10"):
+        evaluate.main(["--compare", str(run), f"{run}:nope", "--out", str(tmp_path)])
+    agents = evaluate.agents_from([str(run), f"{run}:refine_best_reward"], "best_median10")
+    assert [(a[1], a[2]) for a in agents] == [("best_median10", run.name),
+                                            ("refine_best_reward", f"{run.name}:refine_best_reward")]
+    with pytest.raises(SystemExit, match="named twice"):
+        evaluate.agents_from([str(run), str(run)], "best_median10")
     with pytest.raises(SystemExit, match=r"no checkpoint 'nope'; available"):
         render.main(["--run", str(run), "--checkpoint", "nope", "--out", str(tmp_path / "x.mp4")])
