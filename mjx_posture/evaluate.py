@@ -345,10 +345,13 @@ def evaluate_run(run: Path, checkpoint: str, protocols, args, label_prefix: str)
             continue
         actor = jax.tree_util.tree_map(lambda x: jnp.asarray(x[s]), actors)
         nrm = jax.tree_util.tree_map(lambda x: jnp.asarray(x[s]), norm)
+        label = label_prefix if n_seeds == 1 else f"{label_prefix}#{s}"
+        print(f"{label}: {len(tests)} tests ({', '.join(protocols)}), horizon {args.horizon:g} s ...",
+              file=sys.stderr, flush=True)
         t0 = time.perf_counter()
         st = ev.standing_times(actor, nrm, tests)
         wall = time.perf_counter() - t0
-        label = label_prefix if n_seeds == 1 else f"{label_prefix}#{s}"
+        print(f"{label}: mean standing {st.mean():.2f} s ({wall:.0f} s)", file=sys.stderr, flush=True)
         out[label] = dict(protocols=summarise(tests, st),
                           meta=dict(run=str(run), checkpoint=checkpoint, train_seed=cfg.seed,
                                     seed_index=s, n_tests=len(tests), wall_s=wall,
