@@ -478,19 +478,24 @@ class Trainer:
         one unit and, inside a stage, whichever budget (episodes or env steps) is nearer
         its end - so the progress bar's ETA holds for either kind of budget."""
         n_st = len(self.cfg.stages)
-        eps = np.asarray(stats["total_episodes"])
-        steps = np.asarray(stats["iterations"]) * self.cfg.num_envs
         done = 0.0
         for s in range(self.cfg.num_seeds):
             if self.finished[s]:
                 done += n_st
-                continue
-            stage = self.cfg.stages[self.stage_idx[s]]
-            frac = (eps[s] - self.stage_start_episodes[s]) / max(stage.episodes, 1)
-            if stage.env_steps:
-                frac = max(frac, (steps[s] - self.stage_start_steps[s]) / stage.env_steps)
-            done += self.stage_idx[s] + min(frac, 1.0)
+            else:
+                done += self.stage_idx[s] + min(self._stage_fraction(stats, s), 1.0)
         return done / (n_st * self.cfg.num_seeds)
+
+    def _stage_fraction(self, stats, s: int) -> float:
+        """How far seed ``s`` is through its current stage: the larger of its episode
+        and env-step shares (>= 1 once either budget is spent)."""
+        stage = self.cfg.stages[self.stage_idx[s]]
+        eps = int(np.asarray(stats["total_episodes"])[s]) - self.stage_start_episodes[s]
+        frac = eps / stage.episodes
+        if stage.env_steps:
+            steps = int(np.asarray(stats["iterations"])[s]) * self.cfg.num_envs
+            frac = max(frac, (steps - self.stage_start_steps[s]) / stage.env_steps)
+        return frac
 
     def advance_stages(self, carry, stats):
         S = self.cfg.num_seeds
@@ -501,10 +506,7 @@ class Trainer:
             if self.finished[s]:
                 continue
             st = self.stage_idx[s]
-            stage = self.cfg.stages[st]
-            over = eps[s] - self.stage_start_episodes[s] >= stage.episodes
-            if stage.env_steps:
-                over |= steps[s] - self.stage_start_steps[s] >= stage.env_steps
+            over = self._stage_fraction(stats, s) >= 1.0
             if self.cfg.max_env_steps and steps[s] >= self.cfg.max_env_steps:
                 self.save_stage_end(carry, s, st)
                 self.finished[s] = True
