@@ -147,9 +147,9 @@ def main(argv=None):
                     help="mjx: shard the batch over N devices (on a CPU, N cores)")
     ap.add_argument("--out", type=Path, help="write results JSON here")
     args = ap.parse_args(argv)
-    if args.devices > 1 and "xla_force_host_platform_device_count" not in os.environ.get("XLA_FLAGS", ""):
-        os.environ["XLA_FLAGS"] = (os.environ.get("XLA_FLAGS", "")
-                                   + f" --xla_force_host_platform_device_count={args.devices}")
+    from mjx_posture.train import setup_host_devices
+
+    setup_host_devices(args.devices)
     info = machine_info()
     print(json.dumps(info))
     rows = []

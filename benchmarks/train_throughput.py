@@ -11,7 +11,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import os
 import statistics
 import sys
 import time
@@ -69,9 +68,9 @@ def main(argv=None):
     ap.add_argument("--devices", type=int, default=1, help="shard envs/replay/batches over N devices")
     ap.add_argument("--out", type=Path)
     args = ap.parse_args(argv)
-    if args.devices > 1 and "xla_force_host_platform_device_count" not in os.environ.get("XLA_FLAGS", ""):
-        os.environ["XLA_FLAGS"] = (os.environ.get("XLA_FLAGS", "")
-                                   + f" --xla_force_host_platform_device_count={args.devices}")
+    from mjx_posture.train import setup_host_devices
+
+    setup_host_devices(args.devices)
     info = machine_info()
     print(json.dumps(info))
     rows = []

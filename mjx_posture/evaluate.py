@@ -170,7 +170,6 @@ class Evaluator:
 
     def standing_times(self, actor, norm, tests: TrialSet) -> np.ndarray:
         """Standing duration (s) of every test, computed in blocks of ``self.block``."""
-        import jax
         import jax.numpy as jnp
 
         from mjx_posture.env import Scenario

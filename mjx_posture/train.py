@@ -29,8 +29,6 @@ from __future__ import annotations
 
 import argparse
 import csv
-import dataclasses
-import json
 import os
 import sys
 import time
@@ -66,7 +64,7 @@ def build(cfg, env=None, mesh=None):
     from flax import struct
 
     from mjx_posture import replay, schedule
-    from mjx_posture.ddpg import DDPG, Normalizer
+    from mjx_posture.ddpg import DDPG
     from mjx_posture.env import make_env
 
     if env is None:
