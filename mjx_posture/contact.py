@@ -12,9 +12,10 @@ floor plane, exactly as the published model defines it:
   Jacobian, as a generalised force.
 
 The floor is an arbitrary plane (normal, point): an inclined ground is just another
-normal, per environment, with no change to the MuJoCo model. The force law is explicit,
-so the physics timestep must resolve it (the friction regularisation is the stiffest
-part); :mod:`mjx_posture.env` defaults to 1 ms.
+normal, per environment, with no change to the MuJoCo model. The force law is stiff (the
+friction regularisation most of all: ~1e4 N s/m under a loaded heel against a foot of
+1.6 kg), so :mod:`mjx_posture.physics` takes its stiffness and damping into a linearly
+implicit step (:func:`step_matrix`); :mod:`mjx_posture.env` defaults to 1 ms.
 """
 
 from __future__ import annotations
@@ -25,6 +26,7 @@ import jax
 import jax.numpy as jnp
 import mujoco
 import numpy as np
+from flax import struct
 from mujoco import mjx
 
 from mjx_posture import model_facts as F
@@ -62,16 +64,28 @@ def plane_normal(forward, lateral):
                       jnp.cos(forward) * jnp.cos(lateral)])
 
 
-def sphere_forces(m: mjx.Model, d: mjx.Data, sp: Spheres, normal, point=None):
-    """Hunt-Crossley contact on every sphere.
+@struct.dataclass
+class SphereContact:
+    """Hunt-Crossley forces on the six spheres and what the implicit step needs of them."""
+
+    qfrc: jax.Array  # (nv,) generalised force
+    force: jax.Array  # (6, 3) force on each sphere, world frame (N)
+    depth: jax.Array  # (6,) penetration (m; negative when apart)
+    jac: jax.Array  # (6, 3, nv) translational Jacobians of the contact points
+    normal: jax.Array  # (3,) floor normal
+    k_normal: jax.Array  # (6,) normal stiffness df_n/dx (N/m)
+    c_normal: jax.Array  # (6,) normal damping -df_n/d(v.n) (N s/m)
+    c_tangent: jax.Array  # (6,) friction damping, secant |f_t| / max(slip, v_transition)
+
+
+def sphere_forces_and_slopes(m: mjx.Model, d: mjx.Data, sp: Spheres, normal,
+                             point=None) -> SphereContact:
+    """Hunt-Crossley contact on every sphere, with the slopes of the force law.
 
     Args:
       m, d: MJX model and data after ``fwd_position`` (uses geom_xpos, cdof, subtree_com).
       sp: the sphere table.
       normal: (3,) unit floor normal; ``point``: (3,) a point of the floor (origin).
-
-    Returns:
-      (qfrc (nv,), forces (6, 3) on each sphere in world frame, depth (6,)).
     """
     point = jnp.zeros(3) if point is None else point
     normal = jnp.asarray(normal)
@@ -80,14 +94,45 @@ def sphere_forces(m: mjx.Model, d: mjx.Data, sp: Spheres, normal, point=None):
     depth = radius - (centres - point) @ normal
     contact_pt = centres - normal[None, :] * (radius - 0.5 * depth)[:, None]
     jacp = jnp.stack([mjx.jac(m, d, contact_pt[i], int(sp.body[i]))[0] for i in range(6)])
-    vel = jnp.einsum("ivk,v->ik", jacp, d.qvel)  # (6, 3) contact point velocities
+    jac = jnp.swapaxes(jacp, 1, 2)  # (6, 3, nv)
+    vel = jac @ d.qvel  # (6, 3) contact point velocities
     x = jnp.maximum(depth, 0.0)
-    f_hertz = HERTZ * jnp.sqrt(radius) * x * jnp.sqrt(x)
+    sqrt_x = jnp.sqrt(x)
+    f_hertz = HERTZ * jnp.sqrt(radius) * x * sqrt_x
     approach = -(vel @ normal)  # penetration rate
-    f_n = jnp.maximum(f_hertz * (1.0 + 1.5 * HC["dissipation"] * approach), 0.0)
+    damp = 1.0 + 1.5 * HC["dissipation"] * approach
+    pushing = f_hertz * damp > 0.0
+    f_n = jnp.where(pushing, f_hertz * damp, 0.0)
     v_t = vel - (vel @ normal)[:, None] * normal[None, :]
     slip = jnp.sqrt(jnp.sum(v_t ** 2, axis=1) + 1e-18)
-    f_fric = f_n * HC["friction"] * jnp.minimum(slip / HC["transition_velocity"], 1.0)
-    force = f_n[:, None] * normal[None, :] - (f_fric / slip)[:, None] * v_t
-    qfrc = jnp.einsum("ivk,ik->v", jacp, force)
-    return qfrc, force, depth
+    v_tr = HC["transition_velocity"]
+    # Regularised Coulomb: |f_t| = mu f_n min(slip / v_tr, 1), so |f_t| / slip is:
+    c_tangent = f_n * HC["friction"] / jnp.maximum(slip, v_tr)
+    force = f_n[:, None] * normal[None, :] - c_tangent[:, None] * v_t
+    qfrc = jnp.einsum("ikv,ik->v", jac, force)
+    # d f_H / dx = 1.5 f_H / x = 1.5 HERTZ sqrt(R x): finite at first touch.
+    k_normal = jnp.where(pushing, 1.5 * HERTZ * jnp.sqrt(radius) * sqrt_x * damp, 0.0)
+    c_normal = jnp.where(pushing, 1.5 * HC["dissipation"] * f_hertz, 0.0)
+    return SphereContact(qfrc, force, depth, jac, normal, k_normal, c_normal, c_tangent)
+
+
+def step_matrix(c: SphereContact, dt) -> jax.Array:
+    """The contacts' part of the implicit step matrix, sum_i J_i^T (dt C_i + dt^2 K_i) J_i.
+
+    Per sphere, C_i = c_n n n^T + c_t (I - n n^T) and K_i = k_n n n^T in world frame: the
+    normal law's stiffness and dissipation and the friction's (secant) damping, the three
+    stiff parts of the law. The secant friction slope equals the true one below the
+    transition velocity and damps less than it would in the sliding regime, so the step
+    never sticks a sliding foot; the friction's dependence on the normal force is left
+    explicit (it would make the matrix unsymmetric).
+    """
+    jn = jnp.einsum("ikv,k->iv", c.jac, c.normal)  # (6, nv) normal rows
+    a_n = dt * c.c_normal + dt * dt * c.k_normal - dt * c.c_tangent
+    return (jnp.einsum("i,ikv,ikw->vw", dt * c.c_tangent, c.jac, c.jac)
+            + jnp.einsum("i,iv,iw->vw", a_n, jn, jn))
+
+
+def sphere_forces(m: mjx.Model, d: mjx.Data, sp: Spheres, normal, point=None):
+    """(qfrc (nv,), forces (6, 3) on each sphere in world frame, depth (6,))."""
+    c = sphere_forces_and_slopes(m, d, sp, normal, point)
+    return c.qfrc, c.force, c.depth

@@ -5,7 +5,8 @@ muscles see this step's tendon lengths and velocities (no one-step lag, which wo
 pump energy into the stiff tendons):
 
     fwd_position, fwd_velocity -> muscle tendon forces + passive joint limits
-    -> fwd_actuation, fwd_acceleration, constraint solve -> Euler integration
+    -> contact forces (Hunt-Crossley, or MuJoCo's constraint solve)
+    -> linearly implicit Euler: (M + dt C + dt^2 K) qacc = f, semi-implicit positions
     -> activation and fibre-length updates (implicit, see :mod:`mjx_posture.muscle`).
 """
 
@@ -51,18 +52,55 @@ def limit_torques(q, qd, lo, hi):
     return LIMIT_K * (s_hi * (hi - q) + s_lo * (lo - q)) - LIMIT_D * (s_hi + s_lo) * qd
 
 
+def limit_forces(info: ModelInfo, d: mjx.Data, nv: int):
+    """Generalised passive joint-limit forces and their stiffness and damping.
+
+    Returns (tau (nv,), k (nv,), c (nv,)) with k = -d tau / dq and c = -d tau / dqdot
+    (all joints are scalar: qpos index = dof), for the linearly implicit step.
+    """
+    dofs = info.limit_dofs
+    q, qd = d.qpos[dofs], d.qvel[dofs]
+    lo, hi = info.limit_lo, info.limit_hi
+    tau, dtau_dq = jax.jvp(lambda x: limit_torques(x, qd, lo, hi), (q,), (jnp.ones_like(q),))
+    c = LIMIT_D * (step_up((q - hi) / LIMIT_TRANSITION) + step_up((lo - q) / LIMIT_TRANSITION))
+    z = jnp.zeros(nv, d.qvel.dtype)
+    return z.at[dofs].set(tau), z.at[dofs].set(jnp.maximum(-dtau_dq, 0.0)), z.at[dofs].set(c)
+
+
 def passive_forces(info: ModelInfo, d: mjx.Data, nv: int) -> jax.Array:
     """Generalised passive joint-limit forces (all joints are scalar: qpos index = dof)."""
-    dofs = info.limit_dofs
-    tau = limit_torques(d.qpos[dofs], d.qvel[dofs], info.limit_lo, info.limit_hi)
-    return jnp.zeros(nv, d.qvel.dtype).at[dofs].set(tau)
+    return limit_forces(info, d, nv)[0]
 
 
 def tendon_forces(tendon: str, d: mjx.Data, ms: MuscleState, p: mus.MuscleParams):
     """Muscle tension (N, >= 0 for an elastic tendon) from this step's kinematics."""
+    return tendon_forces_and_slopes(tendon, d, ms, p)[0]
+
+
+def tendon_forces_and_slopes(tendon: str, d: mjx.Data, ms: MuscleState, p: mus.MuscleParams):
+    """Tension (N) and its slopes dF/dL (N/m) and dF/dLdot (N s/m), each (22,).
+
+    The elastic tendon's force depends on lengths only, and its fibre is integrated
+    implicitly on its own; its slopes are left out (the step stays explicit in it, which
+    is stable at 1 ms: the tendons' stiffness on the lightest segment, the foot, gives
+    dt * omega ~ 0.3). The rigid tendon's force-velocity curve is a damper of up to
+    ~1e5 N s/m on the soleus, which explicit Euler cannot take at 1 ms (the ankle rings
+    at the step period and the force swings negative): its slopes enter the implicit step.
+    """
+    length, speed = d.ten_length, d._impl.ten_velocity
     if tendon == "elastic":
-        return mus.elastic_tendon_force(d.ten_length, ms.fibre_length, p)
-    return mus.rigid_tendon_force(d.ten_length, d._impl.ten_velocity, ms.activation, p)
+        force = mus.elastic_tendon_force(length, ms.fibre_length, p)
+        return force, jnp.zeros_like(force), jnp.zeros_like(force)
+
+    def f(L, v):
+        return mus.rigid_tendon_force(L, v, ms.activation, p)
+
+    one = jnp.ones_like(length)
+    force, dF_dL = jax.jvp(lambda L: f(L, speed), (length,), (one,))
+    dF_dv = jax.jvp(lambda v: f(length, v), (speed,), (one,))[1]
+    # Only the dissipative / restoring parts: a negative slope (descending force-length
+    # limb) would make the step matrix indefinite, and explicit treatment of it is stable.
+    return force, jnp.maximum(dF_dL, 0.0), jnp.maximum(dF_dv, 0.0)
 
 
 def physics_step(m: mjx.Model, info: ModelInfo, p: mus.MuscleParams,
@@ -75,6 +113,16 @@ def physics_step(m: mjx.Model, info: ModelInfo, p: mus.MuscleParams,
     (:mod:`mjx_posture.contact`, MuJoCo contacts must be disabled in ``m``); without,
     through MuJoCo's own soft contacts (the MJCF pairs).
 
+    Velocities advance by linearly implicit Euler: the stiff force laws (Hunt-Crossley
+    normal stiffness and dissipation, regularised friction, the CoordinateLimitForces,
+    the rigid tendon's force-velocity damping) enter through their stiffness K and
+    damping C, and ``(M + dt C + dt^2 K) dv = dt f`` replaces ``M dv = dt f``. This is
+    first-order like explicit Euler and agrees with it as dt -> 0, but stays stable where
+    explicit Euler rings and blows up (friction under a heel loaded on an incline,
+    the rigid tendon). Positions then advance with the new velocities (semi-implicit).
+    With MuJoCo contacts the constraint forces come from MuJoCo's solver and the
+    correction is applied as MuJoCo's ``implicitfast`` does.
+
     Returns the new (data, muscle state), the tendon forces that acted (N) and the
     (2, 3) ground reaction force on the right and left foot (N, world frame).
     """
@@ -84,24 +132,33 @@ def physics_step(m: mjx.Model, info: ModelInfo, p: mus.MuscleParams,
         d = mjx.fwd_velocity(m, d)
     else:
         d = _smooth_dynamics(m, d)
-    force = tendon_forces(tendon, d, ms, p)
-    qfrc = passive_forces(info, d, m.nv)
+    force, dF_dL, dF_dv = tendon_forces_and_slopes(tendon, d, ms, p)
+    qfrc, k_lim, c_lim = limit_forces(info, d, m.nv)
+    ten_J = d._impl.ten_J
+    # Step matrix: M + dt C + dt^2 K, with the tendons' and limits' parts.
+    step_m = (mjx_support.full_m(m, d) + jnp.diag(dt * c_lim + dt * dt * k_lim)
+              + ten_J.T @ ((dt * dF_dv + dt * dt * dF_dL)[:, None] * ten_J))
     if spheres is None:
         d = d.replace(ctrl=-force, qfrc_applied=qfrc)
         d = mjx.fwd_actuation(m, d)
         d = mjx.fwd_acceleration(m, d)
         d = mjx.solve(m, d)
         grf = foot_grf(info, m, d)
+        total = d.qfrc_smooth + d.qfrc_constraint
+        qacc = jax.scipy.linalg.cho_solve(jax.scipy.linalg.cho_factor(step_m), total)
+        d = d.replace(qacc=qacc)
     else:
-        qfrc_c, f_sphere, _ = hc.sphere_forces(m, d, spheres, floor_normal)
+        c = hc.sphere_forces_and_slopes(m, d, spheres, floor_normal)
         # Tendon tension pulls along -dL/dq: the actuator transmission, done directly.
-        qfrc = qfrc + qfrc_c - d._impl.ten_J.T @ force
+        qfrc = qfrc + c.qfrc - ten_J.T @ force
         qfrc_smooth = qfrc - d.qfrc_bias
-        qacc = mjx_smooth.solve_m(m, d, qfrc_smooth)
+        step_m = step_m + hc.step_matrix(c, dt)
+        qacc = jax.scipy.linalg.cho_solve(jax.scipy.linalg.cho_factor(step_m), qfrc_smooth)
         d = d.replace(ctrl=-force, qfrc_applied=qfrc, qfrc_smooth=qfrc_smooth,
                       qacc_smooth=qacc, qacc=qacc)
-        grf = jnp.asarray(np.eye(2)[spheres.foot].T, f_sphere.dtype) @ f_sphere
-    mtu_next = d.ten_length + dt * d._impl.ten_velocity
+        grf = jnp.asarray(np.eye(2)[spheres.foot].T, c.force.dtype) @ c.force
+    # The MTU length the fibre step sees is where the new velocities take it.
+    mtu_next = d.ten_length + dt * (ten_J @ (d.qvel + dt * d.qacc))
     d = mjx.euler(m, d)
     act = mus.activation_step(excitation, ms.activation, dt, p)
     if tendon == "elastic":
@@ -118,14 +175,14 @@ def _smooth_dynamics(m: mjx.Model, d: mjx.Data) -> mjx.Data:
     springs, damping or armature, no cameras and no actuators of MuJoCo's own (the
     muscles' forces are applied through the tendon Jacobian by ``physics_step``):
     ``tests/test_physics.py`` checks it against the full pipeline. Skips collision,
-    constraint assembly, passive forces, actuator transmission and the tendon-armature
-    bias, whose tendon Jacobian time derivative is the most expensive item there.
+    constraint assembly, passive forces, actuator transmission, the tendon-armature
+    bias (whose tendon Jacobian time derivative is the most expensive item there) and
+    the factorisation of M (``physics_step`` factors its implicit step matrix instead).
     """
     d = mjx_smooth.kinematics(m, d)
     d = mjx_smooth.com_pos(m, d)
     d = mjx_smooth.tendon(m, d)
     d = mjx_smooth.crb(m, d)
-    d = mjx_smooth.factor_m(m, d)
     d = d.tree_replace({"_impl.ten_velocity": d._impl.ten_J @ d.qvel})
     d = mjx_smooth.com_vel(m, d)
     return mjx_smooth.rne(m, d)

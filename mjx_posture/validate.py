@@ -418,17 +418,21 @@ def write_differences(rep: Report, speeds):
           "a point (there OpenSim's gastroc even turns into a knee extensor, a known quirk of "
           "this model family, opensim-models issue #129; the MJCF keeps it a flexor).")
     rep.w("- **Contact.** The default `contact: hunt_crossley` is OpenSim's own law on the same "
-          "spheres (section 4), explicit, so the physics step must resolve it: 1 ms (10 "
-          "substeps) by default; coarser steps drift (table above) and 2 ms can go unstable "
-          "after a fall. `contact: mujoco` uses MuJoCo's soft contacts with parameters fitted "
+          "spheres (section 4). Its stiffness, dissipation and regularised friction enter the "
+          "linearly implicit step (see Integrator), so it is stable at 1 ms (10 substeps, the "
+          "default) and at 2 ms, though 2 ms drifts more under strong excitation (table "
+          "above). `contact: mujoco` uses MuJoCo's soft contacts with parameters fitted "
           "to these trajectories: faster per step on a CPU peer, but its foot rocks differently "
           "(worse on the passive drop).")
     rep.w("- **Tendon.** The default elastic tendon is OpenSim's model. `tendon: rigid` (row "
           "above) shows what rigidity costs: the gastrocnemius and soleus tendons are 5-9 x "
           "their fibres and strain 10 % at Fmax, so the ankle behaves differently.")
     rep.w("- **Integrator.** OpenSim integrates with an error-controlled Runge-Kutta-Merson; MJX "
-          "steps semi-implicit Euler (skeleton) with implicit fibre lengths and a second-order "
-          "activation update. Standing is an unstable equilibrium, so trajectory differences "
+          "steps linearly implicit Euler on the skeleton, (M + dt C + dt^2 K) dv = dt f with the "
+          "stiffness K and damping C of the contact law, the joint-limit forces and the rigid "
+          "tendon's force-velocity curve (explicit Euler rang at the step period and blew up "
+          "under a loaded heel on an incline and with rigid tendons), semi-implicit positions, "
+          "implicit fibre lengths and a second-order activation update. Standing is an unstable equilibrium, so trajectory differences "
           "grow once the body starts to fall; the comparison window is the first second.")
     rep.w()
     rep.w("## 6. Speed on this machine")
