@@ -160,6 +160,9 @@ class EnvConfig:
     ls_iterations: int = 6  # MuJoCo line-search iterations
     time_limit: float = 10.0  # s; the episode is truncated (not terminated) there
     termination_height: float = 0.6  # m; pelvis below this ends the episode (a fall)
+    # deg; the pelvis rolled further than this to the side is a fall too (ours, not the
+    # paper's: its three rotations are singular at 90 deg of list; see mjx_posture.env)
+    termination_roll_deg: float = 60.0
     drop_height: Dist = uniform(0.0, 0.04)  # m above the default pelvis height 0.94
     incline_forward_deg: Dist = fixed(0.0)  # floor pitch; + raises the toes
     incline_lateral_deg: Dist = fixed(0.0)  # floor roll; + raises the left side
@@ -355,6 +358,8 @@ def validate(obj, where: str = "") -> None:
         _check(obj.ls_iterations >= 1, p + "ls_iterations", "must be >= 1")
         _check(obj.time_limit > 0, p + "time_limit", f"must be > 0 s, got {obj.time_limit}")
         _check(0.0 < obj.termination_height < 2.0, p + "termination_height", "must be in (0, 2) m")
+        _check(0.0 < obj.termination_roll_deg <= 80.0, p + "termination_roll_deg",
+               "must be in (0, 80] deg (the pelvis rotations are singular at 90)")
         _within(obj.drop_height, 0.0, 0.5, p + "drop_height", "m")
         _within(obj.incline_forward_deg, -30.0, 30.0, p + "incline_forward_deg", "deg")
         _within(obj.incline_lateral_deg, -30.0, 30.0, p + "incline_lateral_deg", "deg")

@@ -19,7 +19,24 @@ Perception noise (Gaussian, per-env sigma) is added to the whole observation; ac
 noise to the excitations before they are clipped to [0, 1].
 
 Reward: the paper's eqs. (1)-(4), see :class:`mjx_posture.config.RewardConfig`.
-Termination: pelvis height below 0.6 m. Truncation: the time limit.
+
+Termination (``done = 1``, ``info["terminated"] = 1``):
+
+* a fall: pelvis height below ``termination_height`` (0.6 m, the paper's), or the pelvis
+  rolled more than ``termination_roll_deg`` (60 deg) to the side. The second rule is
+  ours: the pelvis's three OpenSim rotations (tilt, list, rotation, Z-X-Y) are singular
+  at a list of 90 deg (the up axis lying along the lateral one), where tilt and rotation
+  rates grow without bound in OpenSim as here. A body rolled that far is lying, not
+  standing, but its pelvis can still be above 0.6 m, so without the rule the singularity
+  was reached during "standing". The roll is the angle of the pelvis's up axis above
+  the horizontal plane's lateral direction, asin(up . y), which equals |list| whatever the
+  tilt and rotation; forward and backward collapses still end by height alone.
+* a broken state: anything non-finite (``info["nonfinite"]`` counts such steps), or a
+  physically implausible one (``info["implausible"]`` counts them; bounds in
+  :data:`IMPLAUSIBLE`). Neither is ever standing time: :mod:`mjx_posture.evaluate`
+  reports such tests separately and the trainer refuses their transitions.
+
+Truncation: the time limit.
 """
 
 from __future__ import annotations
@@ -57,6 +74,15 @@ def _slices(sizes):
 OBS_GROUPS: dict[str, slice] = _slices(OBS_GROUP_SIZES)
 OBS_SIZE = 169
 ACTION_SIZE = 22
+# A state beyond any of these is not a physical human (``info["implausible"]``): joint
+# speeds several times the fastest measured in sport (~40 rad/s at the shoulder in a
+# pitch, ~25 rad/s at the knee in a kick), the body flung or sunk far from the floor.
+IMPLAUSIBLE = dict(
+    angular_speed=100.0,  # rad/s, any rotational coordinate
+    linear_speed=20.0,  # m/s, any pelvis translation
+    pelvis_height_max=3.0,  # m
+    pelvis_height_min=-1.0,  # m (only the feet touch the floor: a fall sinks through it)
+)
 # MuJoCo (x fwd, y left, z up) -> OpenSim (x fwd, y up, z right): v_os = T.T @ v_mj.
 _T = np.array([[1.0, 0.0, 0.0], [0.0, 0.0, -1.0], [0.0, 1.0, 0.0]])
 
@@ -233,13 +259,13 @@ class PostureEnv:
         z = jnp.zeros((), jnp.float32)
         metrics = self._zero_metrics()
         info = dict(key=k_next, steps=jnp.zeros((), jnp.int32), episode_return=z,
-                    terminated=z, truncated=z, final_obs=obs, nonfinite=z)
+                    terminated=z, truncated=z, final_obs=obs, nonfinite=z, implausible=z)
         return EnvState(data, t["muscle"], scenario, obs, z, z, metrics, info)
 
     def _zero_metrics(self):
         z = jnp.zeros((), jnp.float32)
         return dict(standing_time=z, episode_return=z, pelvis_height=z, grf_right=z,
-                    grf_left=z, both_feet=z, penalty=z)
+                    grf_left=z, both_feet=z, penalty=z, pelvis_roll=z, penetration=z)
 
     # ------------------------------------------------------------------------ step
     def _model_for(self, sc: Scenario):
@@ -292,27 +318,61 @@ class PostureEnv:
         grf_v = grf[:, 2]
         reward, penalty, both = self.reward(ms.activation, height, grf_v)
         steps = state.info["steps"] + 1
-        terminated = (height < self.config.termination_height).astype(jnp.float32)
+        roll = self.pelvis_roll(d_kin)
+        nonfinite, implausible = self.broken(d, ms, obs)
+        broken = nonfinite | implausible
+        fell = ((height < self.config.termination_height)
+                | (roll > np.deg2rad(self.config.termination_roll_deg)))
+        # NaN < 0.6 is False: a broken state ends the episode explicitly, never "stands".
+        terminated = (fell | broken).astype(jnp.float32)
         max_steps = jnp.round(sc.time_limit / self.dt).astype(jnp.int32)
         truncated = (1.0 - terminated) * (steps >= max_steps).astype(jnp.float32)
         done = jnp.maximum(terminated, truncated)
-        finite = jnp.all(jnp.isfinite(obs)) & jnp.all(jnp.isfinite(d.qvel))
         ep_return = state.info["episode_return"] + reward
         metrics = dict(standing_time=steps.astype(jnp.float32) * self.dt,
                        episode_return=ep_return, pelvis_height=height,
-                       grf_right=grf_v[0], grf_left=grf_v[1], both_feet=both, penalty=penalty)
+                       grf_right=grf_v[0], grf_left=grf_v[1], both_feet=both, penalty=penalty,
+                       pelvis_roll=roll, penetration=self.penetration(d_kin, sc))
         info = dict(key=key, steps=steps, episode_return=ep_return, terminated=terminated,
                     truncated=truncated, final_obs=obs,
-                    nonfinite=state.info["nonfinite"] + (1.0 - finite.astype(jnp.float32)))
+                    nonfinite=state.info["nonfinite"] + nonfinite.astype(jnp.float32),
+                    implausible=state.info["implausible"] + implausible.astype(jnp.float32))
         new = EnvState(d, ms, sc, obs, reward, done, metrics, info)
         if self.auto_reset:
             new = self._auto_reset(new, k_reset)
         return new
 
+    def pelvis_roll(self, d: mjx.Data) -> jax.Array:
+        """Sideways roll (rad) of the pelvis: its up axis's elevation towards the world
+        lateral axis, asin(|up . y|); equal to |pelvis_list| (see the module docstring)."""
+        up_y = d.xmat[self.info.pelvis_body].reshape(3, 3)[1, 2]  # world y of the OpenSim y
+        return jnp.arcsin(jnp.clip(jnp.abs(up_y), 0.0, 1.0))
+
+    def penetration(self, d: mjx.Data, sc: Scenario) -> jax.Array:
+        """Deepest contact-sphere penetration into the floor plane (m; < 0 when clear)."""
+        geoms = self.info.foot_geoms
+        normal = hc.plane_normal(sc.incline_forward, sc.incline_lateral)
+        radius = jnp.asarray(self.mj_model.geom_size[geoms, 0], jnp.float32)
+        return jnp.max(radius - d.geom_xpos[geoms] @ normal)
+
+    def broken(self, d: mjx.Data, ms: physics.MuscleState, obs) -> tuple[jax.Array, jax.Array]:
+        """(non-finite, implausible) flags of a state; see :data:`IMPLAUSIBLE`."""
+        leaves = (d.qpos, d.qvel, ms.activation, ms.fibre_length, obs)
+        nonfinite = ~jnp.all(jnp.stack([jnp.all(jnp.isfinite(x)) for x in leaves]))
+        b = IMPLAUSIBLE
+        lin = self.info.linear_dofs
+        ang = self.info.angular_dofs
+        height = d.qpos[self.info.pelvis_ty_qpos]
+        implausible = ((jnp.max(jnp.abs(d.qvel[ang])) > b["angular_speed"])
+                       | (jnp.max(jnp.abs(d.qvel[lin])) > b["linear_speed"])
+                       | (height > b["pelvis_height_max"]) | (height < b["pelvis_height_min"]))
+        return nonfinite, implausible & ~nonfinite
+
     def _auto_reset(self, state: EnvState, key) -> EnvState:
         fresh = self._reset(key)
         fresh_info = dict(fresh.info, final_obs=state.obs, terminated=state.info["terminated"],
-                          truncated=state.info["truncated"], nonfinite=state.info["nonfinite"])
+                          truncated=state.info["truncated"], nonfinite=state.info["nonfinite"],
+                          implausible=state.info["implausible"])
         fresh = fresh.replace(info=fresh_info)
         done = state.done > 0.5
 

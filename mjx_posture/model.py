@@ -54,6 +54,9 @@ class ModelInfo:
     pelvis_ty_qpos: int
     total_mass: float
     qpos0: np.ndarray
+    foot_geoms: np.ndarray  # (6,) contact-sphere geom ids, right then left
+    linear_dofs: np.ndarray  # (3,) the pelvis translations
+    angular_dofs: np.ndarray  # (11,) every rotational coordinate
 
 
 def load_mj_model(substeps: int = 10, control_dt: float = 0.01, iterations: int = 4,
@@ -114,6 +117,10 @@ def make_info(m: mujoco.MjModel) -> ModelInfo:
         pelvis_ty_qpos=int(coord_qpos[COORDINATES.index("pelvis_ty")]),
         total_mass=float(m.body_mass.sum()),
         qpos0=m.qpos0.copy(),
+        foot_geoms=np.array([_name2id(m, mujoco.mjtObj.mjOBJ_GEOM, n)
+                             for n in FOOT_GEOMS["r"] + FOOT_GEOMS["l"]]),
+        linear_dofs=m.jnt_dofadr[m.jnt_type == mujoco.mjtJoint.mjJNT_SLIDE],
+        angular_dofs=m.jnt_dofadr[m.jnt_type == mujoco.mjtJoint.mjJNT_HINGE],
     )
 
 

@@ -76,7 +76,8 @@ def test_observation_matches_mujoco_kinematics(env):
     obs = np.asarray(s.obs)
     pos = obs[OBS_GROUPS["body_pos"]].reshape(14, 3)
     rot = obs[OBS_GROUPS["body_rot"]].reshape(14, 3)
-    np.testing.assert_allclose(pos[0], 0) and np.testing.assert_allclose(rot[0], 0)
+    np.testing.assert_allclose(pos[0], 0)  # ground
+    np.testing.assert_allclose(rot[0], 0)
     for k, bid in enumerate(env.info.obs_body_ids):
         np.testing.assert_allclose(T @ pos[k + 1], d.xpos[bid], atol=1e-5)
         R = T.T @ d.xmat[bid].reshape(3, 3) @ T
@@ -122,10 +123,14 @@ def test_zero_excitation_falls_within_a_few_seconds(env, batched):
     term = np.asarray(rec["terminated"])
     assert np.all(term.max(axis=0) == 1.0), "every env must fall within 3 s"
     first = term.argmax(axis=0)
-    # The episode ends exactly when the pelvis first goes below 0.6 m.
+    # The episode ends exactly when the pelvis first goes below 0.6 m or first rolls
+    # past termination_roll_deg.
     h = np.asarray(rec["qpos"])[:, :, env.info.pelvis_ty_qpos]
+    roll_deg = np.rad2deg(np.asarray(rec["metrics"]["pelvis_roll"]))
+    fell = (h < 0.6) | (roll_deg > env.config.termination_roll_deg)
     for e in range(BATCH):
-        assert h[first[e], e] < 0.6 and np.all(h[: first[e], e] >= 0.6)
+        assert fell[first[e], e] and not np.any(fell[: first[e], e])
+    assert np.any(h[first, np.arange(BATCH)] < 0.6)  # the paper's rule still does most
     # standing_time is exact to the control step.
     st = np.asarray(rec["metrics"]["standing_time"])[first, np.arange(BATCH)]
     np.testing.assert_allclose(st, (first + 1) * 0.01, atol=1e-6)
