@@ -4,8 +4,11 @@
         [--protocol all|drop|noise|incline|oblique] [--horizon 600] --out DIR
     python -m mjx_posture.evaluate --compare runs/A runs/B[:CHECKPOINT] ... --out DIR
 
-Standing duration: seconds until the pelvis first drops below 0.6 m (exact to the
-0.01 s control step), or the horizon if it never does. Every test runs over the paper's
+Standing duration: seconds until the episode first ends by a fall (pelvis below 0.6 m,
+or rolled beyond the env's ``termination_roll_deg``; exact to the 0.01 s control step),
+or the horizon if it never does. A test that ends in a non-finite or physically
+implausible state is *broken*: it never counts as standing time, is counted per
+condition (``nonfinite``, ``implausible``), and makes ``--strict`` exit with status 3. Every test runs over the paper's
 five test seeds {10638, 12190, 12944, 13734, 14798}; a seed fixes the random draws of its
 tests (drop heights within a bin, inclinations, noise).
 
@@ -138,7 +141,7 @@ class Evaluator:
 
             def chunk_fn(carry):
                 def one(c, _):
-                    s, done, standing = c
+                    s, done, standing, why = c
                     new = step(s, act(s.obs))
                     # Fallen envs are frozen where they fell (nothing after a fall is
                     # physical: only the feet have contacts).
@@ -146,17 +149,22 @@ class Evaluator:
                         lambda a, b: jnp.where(done.reshape((-1,) + (1,) * (a.ndim - 1)), a, b), s, new)
                     newly = (new.done > 0.5) & ~done
                     standing = jnp.where(newly, new.metrics["standing_time"], standing)
-                    return (s, done | newly, standing), None
+                    # How it ended: 1 non-finite, 2 implausible (both broken, never standing).
+                    code = jnp.where(new.info["nonfinite"] > 0, 1,
+                                     jnp.where(new.info["implausible"] > 0, 2, 0))
+                    why = jnp.where(newly, code, why)
+                    return (s, done | newly, standing, why), None
 
-                (s, done, standing), _ = jax.lax.scan(one, carry[:3], None, length=chunk)
-                return s, done, standing, carry[3] + chunk
+                (s, done, standing, why), _ = jax.lax.scan(one, carry[:4], None, length=chunk)
+                return s, done, standing, why, carry[4] + chunk
 
             def cond(carry):
-                return (~jnp.all(carry[1] | ~valid)) & (carry[3] < max_steps)
+                return (~jnp.all(carry[1] | ~valid)) & (carry[4] < max_steps)
 
-            init = (state, ~valid, jnp.zeros(keys.shape[0]), jnp.zeros((), jnp.int32))
-            s, done, standing, steps = jax.lax.while_loop(cond, chunk_fn, init)
-            return jnp.where(done, standing, horizon), steps
+            n = keys.shape[0]
+            init = (state, ~valid, jnp.zeros(n), jnp.zeros(n, jnp.int32), jnp.zeros((), jnp.int32))
+            s, done, standing, why, steps = jax.lax.while_loop(cond, chunk_fn, init)
+            return jnp.where(done, standing, horizon), why, steps
 
         if devices == 1:
             self._run = jax.jit(run)
@@ -166,16 +174,20 @@ class Evaluator:
             mesh = Mesh(np.array(jax.devices()[:devices]), ("dev",))
             rep, split = NamedSharding(mesh, P()), NamedSharding(mesh, P("dev"))
             self._run = jax.jit(run, in_shardings=(rep, rep, split, split, split),
-                                out_shardings=(split, rep))
+                                out_shardings=(split, split, rep))
 
-    def standing_times(self, actor, norm, tests: TrialSet) -> np.ndarray:
-        """Standing duration (s) of every test, computed in blocks of ``self.block``."""
+    def standing_times(self, actor, norm, tests: TrialSet) -> tuple[np.ndarray, np.ndarray]:
+        """(standing duration (s), broken code) of every test, in blocks of ``self.block``.
+
+        The code is 0 for a test that ended by a fall or the horizon, 1 for one that ended
+        in a non-finite state, 2 for a physically implausible one: those two are failures
+        of the simulation, not standing time, and :func:`summarise` keeps them apart."""
         import jax.numpy as jnp
 
         from mjx_posture.env import Scenario
 
         n = len(tests)
-        out = np.zeros(n)
+        out, broken = np.zeros(n), np.zeros(n, int)
         keys = np.stack([np.asarray(trial_key(p, c, s, d)) for p, c, s, d in
                          zip(tests.protocol, tests.condition, tests.seed, tests.draw)])
         for start in range(0, n, self.block):
@@ -190,9 +202,10 @@ class Evaluator:
                           col(tests.obs_sigma), col(tests.act_sigma),
                           jnp.full(self.block, self.horizon, jnp.float32))
             valid = jnp.asarray(np.arange(self.block) < len(idx))
-            st, _ = self._run(actor, norm, sc, jnp.asarray(keys[take]), valid)
+            st, why, _ = self._run(actor, norm, sc, jnp.asarray(keys[take]), valid)
             out[idx] = np.asarray(st)[: len(idx)]
-        return out
+            broken[idx] = np.asarray(why)[: len(idx)]
+        return out, broken
 
 
 def record_episode(env, agent, actor, norm, scenario, key, steps: int):
@@ -213,7 +226,7 @@ def record_episode(env, agent, actor, norm, scenario, key, steps: int):
                        weights=det["weights"], grf=jnp.stack([s.metrics["grf_right"], s.metrics["grf_left"]]),
                        tendon_force=-s.data.ctrl, done=s.done, terminated=s.info["terminated"],
                        body_pos=s.obs[OBS_GROUPS["body_pos"]], body_rot=s.obs[OBS_GROUPS["body_rot"]],
-                       pelvis_height=s.metrics["pelvis_height"])
+                       pelvis_height=s.metrics["pelvis_height"], pelvis_roll=s.metrics["pelvis_roll"])
             return s, rec
 
         return jax.lax.scan(one, s, None, length=steps)[1]
@@ -231,29 +244,56 @@ def record_episode(env, agent, actor, norm, scenario, key, steps: int):
 
 
 # ------------------------------------------------------------------------ summary
-def summarise(tests: TrialSet, st: np.ndarray) -> dict:
+def _stats(v: np.ndarray) -> dict:
+    """Standing statistics of the tests that did not break (NaN where none is left)."""
+    if not len(v):
+        return dict(mean=float("nan"), median=float("nan"), min=float("nan"), max=float("nan"),
+                    q25=float("nan"), q75=float("nan"))
+    return dict(mean=float(v.mean()), median=float(np.median(v)), min=float(v.min()),
+                max=float(v.max()), q25=float(np.percentile(v, 25)), q75=float(np.percentile(v, 75)))
+
+
+def summarise(tests: TrialSet, st: np.ndarray, broken: np.ndarray | None = None) -> dict:
+    """Per protocol and condition: standing statistics over the tests that ended by a fall
+    or the horizon, and the counts of tests that ended in a non-finite (``nonfinite``) or
+    implausible (``implausible``) state, whose times count nowhere (``standing`` lists
+    them as None)."""
+    broken = np.zeros(len(st), int) if broken is None else np.asarray(broken)
     out = {}
     for proto in dict.fromkeys(tests.protocol):
         conds = {}
         for cond in dict.fromkeys(c for p, c in zip(tests.protocol, tests.condition) if p == proto):
             m = np.array([(p == proto and c == cond) for p, c in zip(tests.protocol, tests.condition)])
-            v = st[m]
-            conds[cond] = dict(value=float(tests.value[m][0]), n=int(m.sum()), mean=float(v.mean()),
-                               median=float(np.median(v)), min=float(v.min()), max=float(v.max()),
-                               q25=float(np.percentile(v, 25)), q75=float(np.percentile(v, 75)),
-                               per_seed={str(int(s)): float(v[tests.seed[m] == s].mean())
-                                         for s in np.unique(tests.seed[m])},
-                               standing=v.tolist())
-        allv = st[np.array([p == proto for p in tests.protocol])]
-        out[proto] = dict(conditions=conds, mean=float(allv.mean()), median=float(np.median(allv)),
-                          min=float(allv.min()), max=float(allv.max()))
+            ok = m & (broken == 0)
+            seeds = tests.seed[m]
+            conds[cond] = dict(value=float(tests.value[m][0]), n=int(m.sum()), **_stats(st[ok]),
+                               nonfinite=int(np.sum(m & (broken == 1))),
+                               implausible=int(np.sum(m & (broken == 2))),
+                               per_seed={str(int(s)): _stats(st[ok & (tests.seed == s)])["mean"]
+                                         for s in np.unique(seeds)},
+                               standing=[None if b else float(v) for v, b in zip(st[m], broken[m])])
+        pm = np.array([p == proto for p in tests.protocol])
+        out[proto] = dict(conditions=conds, **{k: v for k, v in _stats(st[pm & (broken == 0)]).items()
+                                               if k in ("mean", "median", "min", "max")},
+                          n=int(pm.sum()), nonfinite=int(np.sum(pm & (broken == 1))),
+                          implausible=int(np.sum(pm & (broken == 2))))
     return out
+
+
+def broken_counts(results: dict) -> tuple[int, int]:
+    """(non-finite, implausible) tests over every agent and protocol of ``results``."""
+    nf = sum(p.get("nonfinite", 0) for r in results.values() for p in r["protocols"].values())
+    im = sum(p.get("implausible", 0) for r in results.values() for p in r["protocols"].values())
+    return nf, im
 
 
 def markdown(results: dict, horizon: float) -> str:
     lines = [f"# Standing duration (s), horizon {horizon:g} s", ""]
     agents = list(results)
-    lines.append("| protocol | condition | " + " | ".join(f"{a} mean / median / min / max" for a in agents) + " |")
+    lines.append("Tests that ended in a non-finite or physically implausible state are not standing "
+                 "time: they are left out of the statistics and counted as *broken* (must be 0).")
+    lines.append("")
+    lines.append("| protocol | condition | " + " | ".join(f"{a} mean / median / min / max / broken" for a in agents) + " |")
     lines.append("|---|---|" + "---|" * len(agents))
     first = results[agents[0]]["protocols"]
     for proto, pdata in first.items():
@@ -262,12 +302,14 @@ def markdown(results: dict, horizon: float) -> str:
             for a in agents:
                 c = results[a]["protocols"].get(proto, {}).get("conditions", {}).get(cond)
                 cells.append("-" if c is None else
-                             f"{c['mean']:.2f} / {c['median']:.2f} / {c['min']:.2f} / {c['max']:.2f}")
+                             f"{c['mean']:.2f} / {c['median']:.2f} / {c['min']:.2f} / {c['max']:.2f}"
+                             f" / {c.get('nonfinite', 0) + c.get('implausible', 0)}")
             lines.append(f"| {proto} | {cond} | " + " | ".join(cells) + " |")
         cells = []
         for a in agents:
             p = results[a]["protocols"].get(proto)
-            cells.append("-" if p is None else f"**{p['mean']:.2f} / {p['median']:.2f} / {p['min']:.2f} / {p['max']:.2f}**")
+            cells.append("-" if p is None else f"**{p['mean']:.2f} / {p['median']:.2f} / {p['min']:.2f} / "
+                         f"{p['max']:.2f} / {p.get('nonfinite', 0) + p.get('implausible', 0)}**")
         lines.append(f"| {proto} | all | " + " | ".join(cells) + " |")
     lines.append("")
     for a in agents:
@@ -299,6 +341,8 @@ def parse_args(argv=None):
                     help="length of the recorded example episode (figures, video, export)")
     ap.add_argument("--out", type=Path, required=True, help="output directory")
     ap.add_argument("--no-figures", action="store_true")
+    ap.add_argument("--strict", action="store_true",
+                    help="exit with status 3 if any test ended in a non-finite or implausible state")
     return ap.parse_args(argv)
 
 
@@ -348,10 +392,14 @@ def evaluate_run(run: Path, checkpoint: str, protocols, args, label_prefix: str)
         print(f"{label}: {len(tests)} tests ({', '.join(protocols)}), horizon {args.horizon:g} s ...",
               file=sys.stderr, flush=True)
         t0 = time.perf_counter()
-        st = ev.standing_times(actor, nrm, tests)
+        st, broken = ev.standing_times(actor, nrm, tests)
         wall = time.perf_counter() - t0
-        print(f"{label}: mean standing {st.mean():.2f} s ({wall:.0f} s)", file=sys.stderr, flush=True)
-        out[label] = dict(protocols=summarise(tests, st),
+        ok = broken == 0
+        mean = f"{st[ok].mean():.2f} s" if ok.any() else "-"
+        print(f"{label}: mean standing {mean} over {ok.sum()} tests; broken: "
+              f"{np.sum(broken == 1)} non-finite, {np.sum(broken == 2)} implausible ({wall:.0f} s)",
+              file=sys.stderr, flush=True)
+        out[label] = dict(protocols=summarise(tests, st, broken),
                           meta=dict(run=str(run), checkpoint=checkpoint, train_seed=cfg.seed,
                                     seed_index=s, n_tests=len(tests), wall_s=wall,
                                     device=jax.devices()[0].device_kind, horizon=args.horizon))
@@ -411,6 +459,13 @@ def main(argv=None):
 
         plots.all_figures(results, episodes, args.out)
     print((args.out / "results.md").read_text())
+    nf, im = broken_counts(results)
+    if nf or im:
+        print(f"WARNING: {nf} test(s) ended in a non-finite state and {im} in a physically "
+              "implausible one; they are not standing time (see 'broken' in results.md)",
+              file=sys.stderr)
+        if args.strict:
+            return 3
     return 0
 
 

@@ -31,10 +31,15 @@ def _values(results, agent, proto, prefix=""):
     return {c: d for c, d in conds.items() if c.startswith(prefix)}
 
 
+def _standing(cond: dict) -> np.ndarray:
+    """Standing times of a condition's tests, less the broken ones (None)."""
+    return np.asarray([v for v in cond["standing"] if v is not None], float)
+
+
 def standing_per_agent(results, out: Path):
     plt = _plt()
     agents = list(results)
-    data = [np.concatenate([np.asarray(c["standing"]) for p in results[a]["protocols"].values()
+    data = [np.concatenate([_standing(c) for p in results[a]["protocols"].values()
                             for c in p["conditions"].values()]) for a in agents]
     fig, ax = plt.subplots(figsize=(max(4, 1.4 * len(agents)), 3.6))
     ax.boxplot(data, showmeans=True)
@@ -79,7 +84,7 @@ def _grouped_boxes(ax, results, proto, prefix, xlabel, fmt):
     width = 0.8 / len(agents)
     for i, a in enumerate(agents):
         vals = _values(results, a, proto, prefix)
-        data = [np.asarray(vals[c]["standing"]) for c in conds if c in vals]
+        data = [_standing(vals[c]) for c in conds if c in vals]
         pos = np.arange(len(data)) + (i - (len(agents) - 1) / 2) * width
         bp = ax.boxplot(data, positions=pos, widths=width * 0.9, patch_artist=True, showfliers=False)
         for patch in bp["boxes"]:

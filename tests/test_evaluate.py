@@ -14,7 +14,7 @@ from mjx_posture import checkpoint as ck
 from mjx_posture import export
 from mjx_posture.env import Scenario, make_env
 from mjx_posture.evaluate import (PAPER_TEST_SEEDS, Evaluator, TrialSet, build_trials,
-                                  record_episode, trial_key)
+                                  markdown, record_episode, summarise, trial_key)
 from mjx_posture.osim_kinematics import COORDINATES
 
 
@@ -59,13 +59,15 @@ def test_standing_duration_exact_and_batch_independent(policy, episode):
     env, agent, actor, norm = policy
     ev = Evaluator(env, agent, horizon=5.0)  # CPU default: one test per block
     tests = build_trials(["drop", "incline"], 1, (10638,))
-    st = ev.standing_times(actor, norm, tests)
+    st, broken = ev.standing_times(actor, norm, tests)
+    assert np.all(broken == 0)
     # Exact multiples of the control step.
     np.testing.assert_allclose(st / env.dt, np.round(st / env.dt), atol=1e-4)
     # The same tests alone, or in another order, give the same durations.
     idx = np.array([7, 2, 13, 0])
-    np.testing.assert_array_equal(ev.standing_times(actor, norm, subset(tests, idx)), st[idx])
-    # It is the step at which the pelvis first went below 0.6 m in the recorded episode.
+    np.testing.assert_array_equal(ev.standing_times(actor, norm, subset(tests, idx))[0], st[idx])
+    # It is the step at which the body first fell (pelvis below 0.6 m, or rolled past
+    # termination_roll_deg) in the recorded episode.
     i = 2
     sc = Scenario.make(drop_height=tests.drop[i], incline_forward=tests.incline_forward[i],
                        incline_lateral=tests.incline_lateral[i], time_limit=5.0)
@@ -73,21 +75,46 @@ def test_standing_duration_exact_and_batch_independent(policy, episode):
                         trial_key(tests.protocol[i], tests.condition[i], tests.seed[i], tests.draw[i]), 500)
     assert ep["fell"]
     assert ep["time"][-1] == pytest.approx(st[i], abs=1e-6)
-    h = ep["pelvis_height"]
-    assert h[-1] < 0.6 and np.all(h[:-1] >= 0.6)
+    h, roll = ep["pelvis_height"], np.rad2deg(ep["pelvis_roll"])
+    limit = env.config.termination_roll_deg
+    assert (h[-1] < 0.6 or roll[-1] > limit) and np.all(h[:-1] >= 0.6) and np.all(roll[:-1] <= limit)
 
 
-class ZeroAgent:
+class ConstAgent:
+    """Every excitation at ``actor["u"]``: one compiled evaluator for 0 and for NaN."""
+
     def policy(self, actor, norm, obs, details=False):
-        return jnp.zeros(obs.shape[:-1] + (22,))
+        return jnp.full(obs.shape[:-1] + (22,), actor["u"])
 
 
-def test_zero_excitation_falls_in_every_protocol(policy):
-    env = policy[0]
-    ev = Evaluator(env, ZeroAgent(), horizon=5.0)
+@pytest.fixture(scope="module")
+def const_evaluator(policy):
+    return Evaluator(policy[0], ConstAgent(), horizon=5.0)
+
+
+def test_zero_excitation_falls_in_every_protocol(const_evaluator):
     tests = build_trials(["drop", "noise", "incline", "oblique"], 1, (12190,))
-    st = ev.standing_times({}, None, tests)
+    st, broken = const_evaluator.standing_times({"u": jnp.float32(0.0)}, None, tests)
     assert np.all(st < 3.0), st
+    assert np.all(broken == 0)
+
+
+def test_broken_simulation_is_never_standing_time(policy, const_evaluator):
+    """A blow-up (NaN excitations) ends the test at once, is counted, and never enters
+    the statistics."""
+    env = policy[0]
+    tests = build_trials(["drop"], 1, (12190,))
+    st, broken = const_evaluator.standing_times({"u": jnp.float32(jnp.nan)}, None, tests)
+    assert np.all(broken == 1), broken  # every test: non-finite on its first step
+    assert np.allclose(st, env.dt)
+    summary = summarise(tests, st, broken)["drop"]
+    assert summary["nonfinite"] == len(tests) and summary["implausible"] == 0
+    assert np.isnan(summary["mean"])
+    cond = next(iter(summary["conditions"].values()))
+    assert cond["standing"] == [None] * cond["n"] and cond["nonfinite"] == cond["n"]
+    md = markdown({"nan": dict(protocols={"drop": summary}, meta=dict(
+        run="r", checkpoint="c", train_seed=0, n_tests=len(tests), wall_s=0.0, device="cpu"))}, 5.0)
+    assert "broken" in md and f" / {cond['n']} |" in md
 
 
 def test_mot_file_is_a_valid_opensim_motion(episode, tmp_path):

@@ -93,8 +93,8 @@ def test_sharded_evaluation_matches(env):
             return jnp.full(obs.shape[:-1] + (22,), 0.05)
 
     trials = build_trials(["drop"], 1, (10638,))
-    one = Evaluator(env, ConstAgent(), horizon=3.0, block=4, devices=1).standing_times({}, None, trials)
-    four = Evaluator(env, ConstAgent(), horizon=3.0, block=4, devices=4).standing_times({}, None, trials)
+    one = Evaluator(env, ConstAgent(), horizon=3.0, block=4, devices=1).standing_times({}, None, trials)[0]
+    four = Evaluator(env, ConstAgent(), horizon=3.0, block=4, devices=4).standing_times({}, None, trials)[0]
     np.testing.assert_allclose(four, one, atol=0.0101)  # at most one control step apart
     with pytest.raises(ValueError, match="--block 6 cannot be split evenly over 4 devices"):
         Evaluator(env, ConstAgent(), horizon=3.0, block=6, devices=4)
