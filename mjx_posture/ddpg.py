@@ -127,10 +127,12 @@ class DDPG:
         q_next = self._q(ts.critic_target, ts.norm, batch.next_obs, next_a)
         target = batch.reward + c.gamma * (1.0 - batch.terminal) * q_next
         target = jax.lax.stop_gradient(target)
+        # Broken transitions (replay.Transition.valid == 0) carry no weight.
+        w = batch.valid / jnp.maximum(jnp.sum(batch.valid), 1.0)
 
         def critic_loss(p):
             q = self._q(p, ts.norm, batch.obs, batch.action)
-            return jnp.mean((q - target) ** 2), q
+            return jnp.sum(w * (q - target) ** 2), q
 
         (c_loss, q), c_grad = jax.value_and_grad(critic_loss, has_aux=True)(ts.critic)
         c_upd, c_opt = self.critic_tx.update(c_grad, ts.critic_opt, ts.critic)
@@ -140,7 +142,7 @@ class DDPG:
 
         def actor_loss(p):
             a = self.policy(p, ts.norm, batch.obs)
-            return -jnp.mean(self._q(critic, ts.norm, batch.obs, a))
+            return -jnp.sum(w * self._q(critic, ts.norm, batch.obs, a))
 
         a_loss, a_grad = jax.value_and_grad(actor_loss)(ts.actor)
         a_upd, a_opt = self.actor_tx.update(a_grad, ts.actor_opt, ts.actor)
@@ -152,4 +154,4 @@ class DDPG:
         new = ts.replace(actor=actor, critic=critic, actor_target=soft(ts.actor_target, actor),
                          critic_target=soft(ts.critic_target, critic), actor_opt=actor_opt,
                          critic_opt=critic_opt, updates=ts.updates + 1)
-        return new, dict(critic_loss=c_loss, actor_loss=a_loss, q_mean=jnp.mean(q))
+        return new, dict(critic_loss=c_loss, actor_loss=a_loss, q_mean=jnp.sum(w * q))

@@ -8,7 +8,10 @@ devices (``--devices``) every device writes only its own envs' transitions and t
 buffer is sharded with them.
 
 ``terminal`` marks transitions that ended in a fall (no bootstrapping); a time-limit
-truncation is not terminal, so the critic bootstraps through it.
+truncation is not terminal, so the critic bootstraps through it. ``valid`` is 0 for a
+transition whose step ended in a broken (non-finite or implausible) state: its fields
+are stored as zeros and the losses give it no weight, so the learner never sees a
+blow-up while the row layout (one transition per env per iteration) stays fixed.
 """
 
 from __future__ import annotations
@@ -25,6 +28,7 @@ class Transition:
     reward: jax.Array  # (...,)
     next_obs: jax.Array  # (..., obs_size): the observation the action led to (pre-reset)
     terminal: jax.Array  # (...,) 1.0 after a fall, 0.0 otherwise (time limit included)
+    valid: jax.Array  # (...,) 1.0, or 0.0 for a broken step (zeroed, weightless)
 
 
 @struct.dataclass
@@ -54,7 +58,7 @@ def init(capacity: int, num_envs: int, obs_size: int, action_size: int,
     if rows < 1:
         raise ValueError(f"buffer capacity {capacity} is smaller than one row of {num_envs} envs")
     z = lambda *s: jnp.zeros((rows, num_envs) + s, dtype)  # noqa: E731
-    data = Transition(z(obs_size), z(action_size), z(), z(obs_size), z())
+    data = Transition(z(obs_size), z(action_size), z(), z(obs_size), z(), z())
     return ReplayState(data, jnp.zeros((), jnp.int32), jnp.zeros((), jnp.int32))
 
 

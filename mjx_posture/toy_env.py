@@ -37,7 +37,7 @@ class PointReach:
         z = jnp.zeros(())
         obs = self._obs(x, jnp.full((2,), 0.5))
         info = dict(key=k2, steps=jnp.zeros((), jnp.int32), episode_return=z, terminated=z,
-                    truncated=z, final_obs=obs, nonfinite=z)
+                    truncated=z, final_obs=obs, nonfinite=z, implausible=z)
         metrics = dict(standing_time=z, episode_return=z)
         return EnvState(data=x, muscle=z, scenario=z, obs=obs, reward=z, done=z, metrics=metrics,
                         info=info)

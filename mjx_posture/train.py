@@ -40,7 +40,7 @@ import numpy as np
 METRIC_FIELDS = ("chunk", "seed", "stage", "env_steps", "episodes", "updates", "wall_s",
                  "env_steps_per_s", "updates_per_s", "episode_return_mean", "episode_return_max",
                  "standing_time_mean", "standing_time_max", "critic_loss", "actor_loss", "q_mean",
-                 "active_policy", "best_reward", "best_mean10", "best_median10", "nonfinite")
+                 "active_policy", "best_reward", "best_mean10", "best_median10", "nonfinite", "implausible")
 TIMING_FIELDS = ("wall_s", "env_steps_per_s", "updates_per_s")
 
 
@@ -109,7 +109,6 @@ def build(cfg, env=None, mesh=None):
         episodes: Any  # finished episodes, all stages
         ring: Any  # last 10 episode returns
         best: Any  # dict name -> Best
-        halted: Any  # non-finite physics was seen: no more learning from this seed
 
     def init(key):
         k_agent, k_env, k_loop = jax.random.split(key, 3)
@@ -125,8 +124,7 @@ def build(cfg, env=None, mesh=None):
                      noise=jnp.zeros((n_env, env.action_size)), key=k_loop,
                      iterations=jnp.zeros((), jnp.int32), stage_updates=jnp.zeros((), jnp.int32),
                      episodes=jnp.zeros((), jnp.int32), ring=jnp.full((10,), neg),
-                     best={n: fresh_best() for n in ("reward", "mean10", "median10")},
-                     halted=jnp.zeros((), bool))
+                     best={n: fresh_best() for n in ("reward", "mean10", "median10")})
 
     def reset_best(carry):
         """New stage: forget the best points and the episode window."""
@@ -161,23 +159,34 @@ def build(cfg, env=None, mesh=None):
         action, noise = agent.explore(ts, obs, carry.noise, k_act, warm)
         env_state = vstep(carry.env, action)
         done = env_state.done > 0.5
+        # A step that ended in a broken state (non-finite or implausible, which the env
+        # also ends and resets) must never reach the learner: it is stored weightless
+        # and zeroed, left out of the episode statistics, and counted per seed.
+        nonfinite = env_state.info["nonfinite"] - carry.env.info["nonfinite"]
+        implausible = env_state.info["implausible"] - carry.env.info["implausible"]
+        fields = (obs, action, env_state.reward[:, None], env_state.info["final_obs"])
+        finite = jnp.all(jnp.concatenate([jnp.isfinite(x) for x in fields], axis=1), axis=1)
+        nonfinite = jnp.maximum(nonfinite, (~finite).astype(nonfinite.dtype))
+        broken = (nonfinite + implausible) > 0
         trans = replay.Transition(obs, action, env_state.reward, env_state.info["final_obs"],
-                                  env_state.info["terminated"])
-        # Non-finite physics must never reach the learner: stop learning at once (the
-        # host raises at the end of the chunk).
-        finite = (jnp.all(jnp.isfinite(trans.obs)) & jnp.all(jnp.isfinite(trans.next_obs))
-                  & jnp.all(jnp.isfinite(trans.reward)))
-        halted = carry.halted | ~finite
-        trans = jax.tree_util.tree_map(lambda x: jnp.where(halted, jnp.zeros_like(x), x), trans)
+                                  env_state.info["terminated"], (~broken).astype(jnp.float32))
+        trans = jax.tree_util.tree_map(
+            lambda x: jnp.where(broken.reshape((-1,) + (1,) * (x.ndim - 1)), jnp.zeros_like(x), x),
+            trans)
+        done = done & ~broken
         # This iteration's batches come from the buffer as it was before this row,
         # drawn at once outside the update loop: a buffer captured by the loop (or the
         # cond) becomes one of its operands, which makes XLA copy it every iteration.
         batches, buffer = replay.sample_then_insert(carry.buffer, k_upd, U * bs, trans)
         batches = jax.tree_util.tree_map(lambda x: x.reshape((U, bs) + x.shape[1:]), batches)
-        learn = spec.enabled & ~halted
+        learn = spec.enabled
         if cfg.network.normalize_obs:
+            # Frozen with the observers and the critic (schedule.normalizer_trains). It sees
+            # the observations acted on (always finite: a broken env was reset), not the
+            # zeroed replay rows.
+            learn_norm = learn & schedule.normalizer_trains(spec)
             ts = ts.replace(norm=jax.tree_util.tree_map(
-                lambda a, b: jnp.where(learn, a, b), ts.norm.update(trans.obs), ts.norm))
+                lambda a, b: jnp.where(learn_norm, a, b), ts.norm.update(obs), ts.norm))
         noise = jnp.where(done[:, None], 0.0, noise)
         can_update = (carry.buffer.size >= bs) & ~warm & learn
 
@@ -201,7 +210,7 @@ def build(cfg, env=None, mesh=None):
         standing = env_state.metrics["standing_time"]
         carry = carry.replace(ts=ts, env=env_state, buffer=buffer, noise=noise, key=key,
                               iterations=carry.iterations + 1,
-                              stage_updates=carry.stage_updates + n_upd, halted=halted)
+                              stage_updates=carry.stage_updates + n_upd)
         ring, episodes, best = track(carry, done, ret, ts, learn)
         carry = carry.replace(ring=ring, episodes=episodes, best=best)
         stats = dict(
@@ -212,17 +221,17 @@ def build(cfg, env=None, mesh=None):
             standing_max=jnp.max(jnp.where(done, standing, 0.0)),
             updates=n_upd, critic_loss=losses["critic_loss"], actor_loss=losses["actor_loss"],
             q_mean=losses["q_mean"],
-            nonfinite=halted.astype(jnp.int32),
+            nonfinite=jnp.sum(nonfinite).astype(jnp.int32),
+            implausible=jnp.sum(implausible).astype(jnp.int32),
         )
         return carry, stats
 
     def chunk(carry, spec):
         carry, stats = jax.lax.scan(lambda c, _: iteration(c, spec), carry, None,
                                     length=cfg.chunk_steps)
-        summed = {k: jnp.sum(v) for k, v in stats.items() if k not in ("return_max", "standing_max", "nonfinite")}
+        summed = {k: jnp.sum(v) for k, v in stats.items() if k not in ("return_max", "standing_max")}
         summed["return_max"] = jnp.max(stats["return_max"])
         summed["standing_max"] = jnp.max(stats["standing_max"])
-        summed["nonfinite"] = jnp.max(stats["nonfinite"])
         summed["active_policy"] = schedule.active_policy(spec, carry.stage_updates, K)
         summed["iterations"] = carry.iterations
         summed["total_episodes"] = carry.episodes
@@ -554,7 +563,8 @@ class Trainer:
                 q_mean=float(g("q_mean")) / n_up if n_up else "",
                 active_policy=int(g("active_policy")),
                 best_reward=float(g("best_reward")), best_mean10=float(g("best_mean10")),
-                best_median10=float(g("best_median10")), nonfinite=int(g("nonfinite"))))
+                best_median10=float(g("best_median10")), nonfinite=int(g("nonfinite")),
+                implausible=int(g("implausible"))))
         return rows
 
     # ------------------------------------------------------------------------- run
@@ -595,13 +605,14 @@ class Trainer:
             stats = jax.device_get(stats)
             wall = time.perf_counter() - t0
             self.chunk_index += 1
-            if np.max(stats["nonfinite"]) > 0:
-                self.save_latest(carry)
-                raise FloatingPointError(
-                    f"non-finite physics in chunk {self.chunk_index} (seeds "
-                    f"{np.nonzero(stats['nonfinite'])[0].tolist()}): the simulation produced "
-                    "NaN/inf; nothing was fed to the learner after it. The state is in "
-                    "checkpoints/latest for inspection.")
+            broken = np.asarray(stats["nonfinite"]) + np.asarray(stats["implausible"])
+            if broken.any():
+                seeds = {int(s): (int(stats["nonfinite"][s]), int(stats["implausible"][s]))
+                         for s in np.nonzero(broken)[0]}
+                print(f"WARNING: chunk {self.chunk_index}: broken physics steps (non-finite, "
+                      f"implausible) per seed index {seeds}; those steps were ended, reset and "
+                      "kept from the learner (metrics.csv: nonfinite, implausible)",
+                      file=sys.stderr, flush=True)
             d_steps = (np.asarray(stats["iterations"]).sum() - d_iters0) * self.cfg.num_envs
             d_upd = np.asarray(stats["total_updates"]).sum() - d_upd0
             rows = self.metric_rows(stats, wall, d_steps, d_upd)
