@@ -63,6 +63,17 @@ def critic_mask(critic_params, spec: StageSpec):
     return jax.tree_util.tree_map(lambda _: on, critic_params)
 
 
+def normalizer_trains(spec: StageSpec) -> jax.Array:
+    """Whether the observation normaliser's statistics may move in this stage.
+
+    The normaliser is the input layer of both the observers and the critic, so it is
+    frozen whenever either of them is: moving it would change the function a frozen
+    observer or a locked critic computes. The paper has no normaliser; this keeps its
+    refinement stage (coordinator only, critic locked) exactly what it describes.
+    """
+    return spec.train[PARTS.index("observers")] & spec.train[PARTS.index("critic")]
+
+
 def keep_frozen(new, old, mask):
     """Select ``new`` where ``mask`` is on, else ``old`` (exactly), leaf by leaf."""
     return jax.tree_util.tree_map(lambda n, o, m: jnp.where(m, n, o), new, old, mask)

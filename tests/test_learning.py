@@ -89,7 +89,7 @@ def test_replay_ring_and_sampling():
     for i in range(4):  # 4 rows into 3: the oldest row is overwritten
         b = replay.Transition(obs=jnp.full((3, 3), i), action=jnp.full((3, 2), i),
                               reward=jnp.arange(3.0) + 10 * i, next_obs=jnp.full((3, 3), i + 1),
-                              terminal=jnp.array([0.0, 1.0, 0.0]))
+                              terminal=jnp.array([0.0, 1.0, 0.0]), valid=jnp.ones(3))
         buf = replay.insert(buf, b)
     assert int(buf.size) == 9 and int(buf.row) == 1
     np.testing.assert_array_equal(np.asarray(buf.data.reward[:, 0]), [30, 10, 20])
@@ -107,7 +107,7 @@ def test_sample_then_insert_reads_before_writing():
     buf = replay.init(capacity=6, num_envs=2, obs_size=1, action_size=1)
     row = lambda v: replay.Transition(obs=jnp.full((2, 1), v), action=jnp.full((2, 1), v),  # noqa: E731
                                       reward=jnp.full(2, v), next_obs=jnp.full((2, 1), v),
-                                      terminal=jnp.zeros(2))
+                                      terminal=jnp.zeros(2), valid=jnp.ones(2))
     buf = replay.insert(buf, row(1.0))
     s, buf = replay.sample_then_insert(buf, jax.random.PRNGKey(0), 64, row(2.5))
     assert set(np.unique(np.asarray(s.reward))) == {1.0}  # the new row is not in the sample
@@ -137,7 +137,8 @@ def agent_and_batch():
     k = jax.random.split(jax.random.PRNGKey(1), 5)
     batch = replay.Transition(jax.random.normal(k[0], (32, 169)), jax.random.uniform(k[1], (32, 22)),
                               jax.random.normal(k[2], (32,)), jax.random.normal(k[3], (32, 169)),
-                              (jax.random.uniform(k[4], (32,)) < 0.1).astype(jnp.float32))
+                              (jax.random.uniform(k[4], (32,)) < 0.1).astype(jnp.float32),
+                              jnp.ones(32))
     update = jax.jit(lambda ts, spec: jax.lax.fori_loop(
         0, 3, lambda i, t: agent.update(t, batch, spec, schedule.active_policy(spec, t.updates, 8))[0], ts))
     return agent, ts, update
@@ -268,6 +269,39 @@ def test_resume_reproduces_uninterrupted_run(tmp_path):
     assert rows(a) == rows(b) and len(rows(a)) > 5
 
 
+def test_locked_critic_stage_freezes_the_normaliser(tmp_path):
+    """Refinement (coordinator only, critic locked): Q(s, a) on a fixed batch is
+    bit-identical across chunks, normaliser included, and the frozen observers stay
+    bit-identical, while the coordinator trains."""
+    cfg = toy_config(num_envs=8, chunk_steps=40,
+                     network=dict(observer_sizes=[32, 32], num_policies=2, policy_hidden=64,
+                                  coordinator_hidden=32, critic_sizes=[64, 64], normalize_obs=True),
+                     ddpg=dict(batch_size=32, buffer_size=4000, warmup_steps=16, updates_per_step=1,
+                               actor_lr=1e-3, critic_lr=1e-3, noise_sigma=0.1),
+                     stages=[dict(name="refine", episodes=10000, train=["coordinator"])])
+    env = PointReach()
+    k = jax.random.split(jax.random.PRNGKey(3), 2)
+    obs = jax.random.normal(k[0], (16, env.observation_size))
+    act = jax.random.uniform(k[1], (16, env.action_size))
+    snaps = []
+    for n in (2, 4):  # chunks
+        tr = Trainer(cfg, tmp_path / str(n), env=PointReach(), progress=False, devices=1)
+        carry = tr.run(checkpoint_every=100, stop_after_chunks=n)
+        ts = jax.tree_util.tree_map(lambda x: x[0], carry.ts)
+        observers = {name: v for name, v in ts.actor.items() if name.startswith("observer")}
+        snaps.append(dict(q=tr.agent._q(ts.critic, ts.norm, obs, act), norm=ts.norm,
+                          observers=observers, action=tr.agent.policy(ts.actor, ts.norm, obs),
+                          updates=int(ts.updates)))
+    a, b = jax.tree_util.tree_map(np.asarray, snaps)
+    assert 0 < a["updates"] < b["updates"]
+    np.testing.assert_array_equal(a["q"], b["q"])
+    for x, y in zip(jax.tree_util.tree_leaves((a["norm"], a["observers"])),
+                    jax.tree_util.tree_leaves((b["norm"], b["observers"]))):
+        np.testing.assert_array_equal(x, y)
+    assert float(b["norm"].count) == 0.0  # never moved from its start
+    assert not np.array_equal(a["action"], b["action"])  # the coordinator did train
+
+
 def test_seeds_train_independently(tmp_path):
     cfg = toy_config(num_seeds=3, num_envs=8, chunk_steps=50, stages=[dict(name="s1", episodes=40)])
     Trainer(cfg, tmp_path, env=PointReach(), progress=False, devices=1).run(checkpoint_every=100)
@@ -301,7 +335,9 @@ def test_progress_counts_whichever_budget_ends_the_stage(tmp_path):
 
 # ------------------------------------------------------------------------- config/CLI
 def test_shipped_configs_load():
-    for path in sorted(Path("configs").glob("*.yaml")):
+    paths = sorted((Path(__file__).parent.parent / "configs").glob("*.yaml"))
+    assert len(paths) >= 7, paths  # baseline, iterative, their refinements, gpu_*, smoke
+    for path in paths:
         cfg = C.load(path)
         assert cfg.stages and cfg.num_envs >= 1, path
         again = C.from_dict(C.TrainConfig, C.to_dict(cfg))
