@@ -4,6 +4,7 @@ Public API: :func:`make_env`, :class:`PostureEnv`, :class:`EnvState`, :data:`OBS
 :func:`rollout`.
 """
 
+from mjx_posture import _quiet_import  # noqa: F401  (before anything imports mujoco.mjx)
 from mjx_posture.env import OBS_GROUPS, OBS_SIZE, ACTION_SIZE, EnvState, PostureEnv, Scenario, make_env, rollout
 
 __all__ = ["OBS_GROUPS", "OBS_SIZE", "ACTION_SIZE", "EnvState", "PostureEnv", "Scenario",
