@@ -156,8 +156,11 @@ class EnvConfig:
     # hunt_crossley: OpenSim's contact law on the six spheres (exact, explicit, no
     # constraint solver); mujoco: MuJoCo soft contacts calibrated to it (the MJCF pairs).
     contact: Literal["hunt_crossley", "mujoco"] = "hunt_crossley"
-    solver_iterations: int = 4  # MuJoCo Newton iterations per physics step
-    ls_iterations: int = 6  # MuJoCo line-search iterations
+    # MuJoCo's constraint solver, used by contact: mujoco only (Hunt-Crossley needs none).
+    # With 4 / 6 it left deep contact penetrations unconverged and a foot popped out of
+    # the floor at 100-290 rad/s (benchmarks/stress.py); 10 / 10 converges there.
+    solver_iterations: int = 10  # MuJoCo Newton iterations per physics step
+    ls_iterations: int = 10  # MuJoCo line-search iterations
     time_limit: float = 10.0  # s; the episode is truncated (not terminated) there
     termination_height: float = 0.6  # m; pelvis below this ends the episode (a fall)
     # deg; the pelvis rolled further than this to the side is a fall too (ours, not the
