@@ -67,16 +67,6 @@ def limit_forces(info: ModelInfo, d: mjx.Data, nv: int):
     return z.at[dofs].set(tau), z.at[dofs].set(jnp.maximum(-dtau_dq, 0.0)), z.at[dofs].set(c)
 
 
-def passive_forces(info: ModelInfo, d: mjx.Data, nv: int) -> jax.Array:
-    """Generalised passive joint-limit forces (all joints are scalar: qpos index = dof)."""
-    return limit_forces(info, d, nv)[0]
-
-
-def tendon_forces(tendon: str, d: mjx.Data, ms: MuscleState, p: mus.MuscleParams):
-    """Muscle tension (N, >= 0 for an elastic tendon) from this step's kinematics."""
-    return tendon_forces_and_slopes(tendon, d, ms, p)[0]
-
-
 def tendon_forces_and_slopes(tendon: str, d: mjx.Data, ms: MuscleState, p: mus.MuscleParams):
     """Tension (N) and its slopes dF/dL (N/m) and dF/dLdot (N s/m), each (22,).
 
