@@ -332,7 +332,7 @@ class PostureEnv:
         metrics = dict(standing_time=steps.astype(jnp.float32) * self.dt,
                        episode_return=ep_return, pelvis_height=height,
                        grf_right=grf_v[0], grf_left=grf_v[1], both_feet=both, penalty=penalty,
-                       pelvis_roll=roll, penetration=self.penetration(d_kin, sc))
+                       pelvis_roll=roll, penetration=self.penetration(d_kin, normal))
         info = dict(key=key, steps=steps, episode_return=ep_return, terminated=terminated,
                     truncated=truncated, final_obs=obs,
                     nonfinite=state.info["nonfinite"] + nonfinite.astype(jnp.float32),
@@ -348,11 +348,11 @@ class PostureEnv:
         up_y = d.xmat[self.info.pelvis_body].reshape(3, 3)[1, 2]  # world y of the OpenSim y
         return jnp.arcsin(jnp.clip(jnp.abs(up_y), 0.0, 1.0))
 
-    def penetration(self, d: mjx.Data, sc: Scenario) -> jax.Array:
-        """Deepest contact-sphere penetration into the floor plane (m; < 0 when clear)."""
+    def penetration(self, d: mjx.Data, normal) -> jax.Array:
+        """Deepest contact-sphere penetration into the floor plane through the origin
+        with unit ``normal`` (m; < 0 when clear)."""
         geoms = self.info.foot_geoms
-        normal = hc.plane_normal(sc.incline_forward, sc.incline_lateral)
-        radius = jnp.asarray(self.mj_model.geom_size[geoms, 0], jnp.float32)
+        radius = self.mj_model.geom_size[geoms, 0].astype(np.float32)  # static
         return jnp.max(radius - d.geom_xpos[geoms] @ normal)
 
     def broken(self, d: mjx.Data, ms: physics.MuscleState, obs) -> tuple[jax.Array, jax.Array]:
