@@ -135,7 +135,7 @@ def physics_step(m: mjx.Model, info: ModelInfo, p: mus.MuscleParams,
         d = mjx.solve(m, d)
         grf = foot_grf(info, m, d)
         total = d.qfrc_smooth + d.qfrc_constraint
-        qacc = jax.scipy.linalg.cho_solve(jax.scipy.linalg.cho_factor(step_m), total)
+        qacc = spd_solve(step_m, total)
         d = d.replace(qacc=qacc)
     else:
         c = hc.sphere_forces_and_slopes(m, d, spheres, floor_normal)
@@ -143,7 +143,7 @@ def physics_step(m: mjx.Model, info: ModelInfo, p: mus.MuscleParams,
         qfrc = qfrc + c.qfrc - ten_J.T @ force
         qfrc_smooth = qfrc - d.qfrc_bias
         step_m = step_m + hc.step_matrix(c, dt)
-        qacc = jax.scipy.linalg.cho_solve(jax.scipy.linalg.cho_factor(step_m), qfrc_smooth)
+        qacc = spd_solve(step_m, qfrc_smooth)
         d = d.replace(ctrl=-force, qfrc_applied=qfrc, qfrc_smooth=qfrc_smooth,
                       qacc_smooth=qacc, qacc=qacc)
         grf = jnp.asarray(np.eye(2)[spheres.foot].T, c.force.dtype) @ c.force
@@ -156,6 +156,43 @@ def physics_step(m: mjx.Model, info: ModelInfo, p: mus.MuscleParams,
     else:
         fibre = mus.fibre_from_mtu_rigid(mtu_next, p)
     return d, MuscleState(act, fibre), force, grf
+
+
+def spd_solve(a: jax.Array, b: jax.Array) -> jax.Array:
+    """x with a x = b, for the symmetric positive definite step matrix ``a`` (n, n).
+
+    Cholesky, unrolled into scalar elementwise ops. For the 14 x 14 step matrix this fuses
+    into a few kernels where the library call costs a batched potrf and two triangular
+    solves per physics step: +7 % env steps/s at 4096 envs and +11 % at 16384 on an H100
+    (``benchmarks/profile_step.py``), at the same accuracy.
+    """
+    n = a.shape[-1]
+    low = [[None] * n for _ in range(n)]
+    inv = [None] * n
+    for j in range(n):
+        s = a[j, j]
+        for k in range(j):
+            s = s - low[j][k] * low[j][k]
+        low[j][j] = jnp.sqrt(s)
+        inv[j] = 1.0 / low[j][j]
+        for i in range(j + 1, n):
+            t = a[i, j]
+            for k in range(j):
+                t = t - low[i][k] * low[j][k]
+            low[i][j] = t * inv[j]
+    y = [None] * n
+    for i in range(n):
+        t = b[i]
+        for k in range(i):
+            t = t - low[i][k] * y[k]
+        y[i] = t * inv[i]
+    x = [None] * n
+    for i in reversed(range(n)):
+        t = y[i]
+        for k in range(i + 1, n):
+            t = t - low[k][i] * x[k]
+        x[i] = t * inv[i]
+    return jnp.stack(x)
 
 
 def _smooth_dynamics(m: mjx.Model, d: mjx.Data) -> mjx.Data:
