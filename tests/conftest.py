@@ -28,7 +28,8 @@ SMOKE_OVERRIDES = ["stages.0.episodes=16", "stages.1.episodes=8", "num_envs=4",
                    "env.time_limit=3.0"]
 
 BATCH = 32  # envs in the shared batched rollout
-HORIZON = 300  # control steps (3 s) in the shared batched rollout
+HORIZON = 300  # control steps (3 s): the longest shared batched rollout
+CHUNK = 100  # control steps per compiled call of the shared batched rollout
 
 
 def gpu_available() -> bool:
@@ -51,17 +52,24 @@ def env():
 
 
 @pytest.fixture(scope="session")
-def batched(env):
-    """(reset_with, rollout) compiled once for BATCH envs and HORIZON steps.
+def step1(env):
+    """``env.step`` for one env, compiled once for the tests that step single states."""
+    return jax.jit(env.step)
 
-    ``rollout(states, actions)`` with actions (HORIZON, BATCH, 22) returns the final
-    states and per-step records (obs, reward, done, metrics, qpos, info flags).
+
+@pytest.fixture(scope="session")
+def batched(env):
+    """(reset_with, rollout) for BATCH envs, the rollout compiled once for CHUNK steps.
+
+    ``rollout(states, actions)`` with actions (T, BATCH, 22), T a multiple of CHUNK,
+    returns the final states and per-step records (obs, reward, done, metrics, qpos,
+    info flags), each (T, BATCH, ...).
     """
     reset_with = jax.jit(jax.vmap(env.reset_with))
     step = jax.vmap(env.step)
 
     @jax.jit
-    def rollout(states, actions):
+    def chunk(states, actions):
         def body(s, a):
             s = step(s, a)
             rec = dict(obs=s.obs, reward=s.reward, done=s.done, metrics=s.metrics,
@@ -70,6 +78,14 @@ def batched(env):
             return s, rec
 
         return jax.lax.scan(body, states, actions)
+
+    def rollout(states, actions):
+        assert actions.shape[0] % CHUNK == 0, actions.shape
+        recs = []
+        for i in range(0, actions.shape[0], CHUNK):
+            states, rec = chunk(states, actions[i:i + CHUNK])
+            recs.append(rec)
+        return states, jax.tree_util.tree_map(lambda *x: jnp.concatenate(x), *recs)
 
     return reset_with, rollout
 
@@ -82,5 +98,5 @@ def smoke_run(tmp_path_factory):
 
     cfg = C.load(Path(__file__).parent.parent / "configs" / "smoke.yaml", SMOKE_OVERRIDES)
     out = tmp_path_factory.mktemp("smoke_run")
-    Trainer(cfg, out, progress=False, devices=1).run(checkpoint_every=1)
+    Trainer(cfg, out, progress=False, devices=1).run(checkpoint_every=10)
     return out, cfg

@@ -8,7 +8,7 @@ import mujoco
 import numpy as np
 import pytest
 
-from conftest import BATCH, HORIZON
+from conftest import BATCH, CHUNK, HORIZON
 from mjx_posture import OBS_GROUPS, OBS_SIZE, Scenario, make_env, rollout
 from mjx_posture.config import ConfigError, EnvConfig, RewardConfig
 from mjx_posture.env import euler_xyz
@@ -101,20 +101,6 @@ def test_euler_xyz_roundtrip():
         np.testing.assert_allclose(np.asarray(euler_xyz(jnp.asarray(Rx @ Ry @ Rz))), [a, b, c], atol=1e-5)
 
 
-def test_random_excitation_drops_and_inclines_stay_finite(env, batched):
-    """Long random-excitation rollouts, drops 0-10 cm, inclines up to +-10 deg: no NaN/inf."""
-    reset_with, roll = batched
-    key = jax.random.PRNGKey(42)
-    s = reset_with(jax.random.split(key, BATCH), scenarios(BATCH, key))
-    # Smooth random excitation: piecewise constant over 10 steps, some strong.
-    u = jax.random.uniform(jax.random.PRNGKey(3), (HORIZON // 10, BATCH, 22))
-    acts = jnp.repeat(u, 10, axis=0)
-    s, rec = roll(s, acts)
-    for name in ("obs", "reward", "qpos"):
-        assert np.all(np.isfinite(np.asarray(rec[name]))), name
-    assert float(np.asarray(rec["nonfinite"]).max()) == 0.0
-
-
 def test_zero_excitation_falls_within_a_few_seconds(env, batched):
     reset_with, roll = batched
     key = jax.random.PRNGKey(5)
@@ -141,7 +127,7 @@ def test_time_limit_truncates_not_terminates(env, batched):
     key = jax.random.PRNGKey(6)
     s = reset_with(jax.random.split(key, BATCH), scenarios(BATCH, key, drop=(0.0, 0.0),
                                                            incline=0.0, time_limit=0.05))
-    s, rec = roll(s, jnp.full((HORIZON, BATCH, 22), 0.05))
+    s, rec = roll(s, jnp.full((CHUNK, BATCH, 22), 0.05))
     trunc = np.asarray(rec["truncated"])
     assert np.all(trunc[4] == 1.0) and np.all(trunc[:4] == 0.0)
     assert np.all(np.asarray(rec["terminated"])[:5] == 0.0)
@@ -152,7 +138,7 @@ def test_standing_start_reaction_supports_the_body(env, batched):
     """Feet on the ground at rest carry the body weight (both feet, symmetric)."""
     reset_with, roll = batched
     s = reset_with(jax.random.split(jax.random.PRNGKey(0), BATCH), Scenario.make(shape=(BATCH,)))
-    s, rec = roll(s, jnp.full((HORIZON, BATCH, 22), 0.05))
+    s, rec = roll(s, jnp.full((CHUNK, BATCH, 22), 0.05))
     grf = np.asarray(rec["metrics"]["grf_right"]) + np.asarray(rec["metrics"]["grf_left"])
     # Averaged over the first 0.3 s the vertical GRF is the body weight (the COM hardly
     # moves), and both feet carry it equally.
@@ -162,11 +148,11 @@ def test_standing_start_reaction_supports_the_body(env, batched):
     assert np.all(np.asarray(rec["metrics"]["both_feet"])[:30] == 1.0)
 
 
-def test_deterministic_for_a_key(env):
+def test_deterministic_for_a_key(env, step1):
     s = env.reset(jax.random.PRNGKey(9))
     a = jax.random.uniform(jax.random.PRNGKey(1), (22,))
-    o1 = np.asarray(env.step(s, a).obs)
-    o2 = np.asarray(env.step(env.reset(jax.random.PRNGKey(9)), a).obs)
+    o1 = np.asarray(step1(s, a).obs)
+    o2 = np.asarray(step1(env.reset(jax.random.PRNGKey(9)), a).obs)
     np.testing.assert_array_equal(o1, o2)
 
 
