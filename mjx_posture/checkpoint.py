@@ -3,7 +3,7 @@
 Policy checkpoints (``best_reward``, ``best_mean10``, ``best_median10``,
 ``stage_<name>_end`` and their later-stage variants) hold ``{"actor": params,
 "normalizer": {...}}`` with a leading seed axis, plus JSON metadata; ``latest`` holds the
-whole training carry for ``--resume``. Orbax writes each save to a temporary directory
+whole learner state for ``--resume``, stored by name (:mod:`mjx_posture.learner_state`). Orbax writes each save to a temporary directory
 and renames it when complete, so a killed run never leaves a half-written checkpoint.
 """
 

@@ -61,11 +61,10 @@ def build(cfg, env=None, mesh=None):
     """
     import jax
     import jax.numpy as jnp
-    from flax import struct
-
     from mjx_posture import replay, schedule
     from mjx_posture.ddpg import DDPG
     from mjx_posture.env import make_env
+    from mjx_posture.learner_state import Best, LearnerState
 
     if env is None:
         env = make_env(cfg.env, auto_reset=True)
@@ -89,27 +88,6 @@ def build(cfg, env=None, mesh=None):
         return jax.tree_util.tree_map(
             lambda x: jax.lax.with_sharding_constraint(x, NamedSharding(mesh, P("dev"))), batch)
 
-    @struct.dataclass
-    class Best:
-        value: Any
-        actor: Any
-        norm: Any
-        episode: Any
-        env_steps: Any
-
-    @struct.dataclass
-    class Carry:
-        ts: Any
-        env: Any
-        buffer: Any
-        noise: Any
-        key: Any
-        iterations: Any  # env steps per env, all stages
-        stage_updates: Any
-        episodes: Any  # finished episodes, all stages
-        ring: Any  # last 10 episode returns
-        best: Any  # dict name -> Best
-
     def init(key):
         k_agent, k_env, k_loop = jax.random.split(key, 3)
         ts = agent.init(k_agent)
@@ -118,7 +96,7 @@ def build(cfg, env=None, mesh=None):
         def fresh_best():
             return Best(neg, ts.actor, ts.norm, jnp.zeros((), jnp.int32), jnp.zeros((), jnp.int32))
 
-        return Carry(ts=ts, env=env_state,
+        return LearnerState(ts=ts, env=env_state,
                      buffer=replay.init(cfg.ddpg.buffer_size, n_env, env.observation_size,
                                         env.action_size),
                      noise=jnp.zeros((n_env, env.action_size)), key=k_loop,
@@ -379,30 +357,34 @@ class Trainer:
 
     # ------------------------------------------------------------------ checkpoints
     def save_latest(self, carry):
-        import jax
-
         from mjx_posture import checkpoint as ck
+        from mjx_posture import learner_state as ls
 
-        leaves = jax.tree_util.tree_leaves(jax.device_get(carry))
-        # Orbax cannot store empty arrays (MJX keeps some, e.g. constraint rows of a
-        # contact-free model); they are rebuilt from the template on restore.
-        tree = {f"leaf_{i:04d}": np.asarray(x) for i, x in enumerate(leaves) if np.size(x)}
         host = dict(chunk_index=self.chunk_index, stage_idx=self.stage_idx,
                     stage_start_episodes=self.stage_start_episodes,
                     stage_start_steps=self.stage_start_steps, finished=self.finished,
                     saved_best={k: v for k, v in self.saved_best.items()})
-        ck.save(self.out, "latest", tree, self._meta(host=host), step=self.chunk_index)
+        ck.save(self.out, "latest", ls.to_named(carry), self._meta(host=host, layout=ls.LAYOUT),
+                step=self.chunk_index)
 
     def restore_latest(self, template):
         import jax
 
         from mjx_posture import checkpoint as ck
+        from mjx_posture import learner_state as ls
 
-        leaves, treedef = jax.tree_util.tree_flatten(jax.device_get(template))
-        target = {f"leaf_{i:04d}": np.asarray(x) for i, x in enumerate(leaves) if np.size(x)}
-        tree, meta = ck.load(self.out, "latest", target)
-        restored = [tree.get(f"leaf_{i:04d}", x) for i, x in enumerate(leaves)]
-        carry = self.place(jax.tree_util.tree_unflatten(treedef, [jax.numpy.asarray(x) for x in restored]))
+        tree, meta = ck.load(self.out, "latest")
+        if meta.get("layout") != ls.LAYOUT:
+            raise ck.CheckpointError(
+                f"{self.out / 'checkpoints' / 'latest'}: learner-state layout "
+                f"{meta.get('layout', 'flat leaf_NNNN (mjx_posture <= stop 8)')}, this version "
+                f"resumes only {ls.LAYOUT!r}; start a new run (its policy checkpoints still "
+                "load for evaluation) or resume with the version that wrote it")
+        try:
+            restored = ls.from_named(tree, template)
+        except ls.LayoutError as e:
+            raise ck.CheckpointError(f"{self.out / 'checkpoints' / 'latest'}: {e}") from None
+        carry = self.place(jax.tree_util.tree_map(jax.numpy.asarray, restored))
         h = meta["host"]
         self.chunk_index = h["chunk_index"]
         self.stage_idx = h["stage_idx"]

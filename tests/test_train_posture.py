@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import csv
 
+import pytest
+
 from mjx_posture import checkpoint as ck
 from mjx_posture.train import TIMING_FIELDS, Trainer
 
@@ -27,8 +29,53 @@ def test_smoke_run_writes_the_paper_checkpoints(smoke_run):
 
 def test_resume_after_kill_reproduces_metrics(smoke_run, tmp_path):
     out, cfg = smoke_run
-    Trainer(cfg, tmp_path, progress=False, devices=1).run(checkpoint_every=1, stop_after_chunks=3)
-    killed = _rows(tmp_path)
-    assert len(killed) == 3
-    Trainer(cfg, tmp_path, progress=False, devices=1).run(resume=True, checkpoint_every=1)
-    assert _rows(tmp_path) == _rows(out)
+    # Killed after chunk 4 with the last checkpoint at chunk 3: the resumed run drops the
+    # fourth row, redoes it and goes on; its first 8 rows are the uninterrupted run's.
+    Trainer(cfg, tmp_path, progress=False, devices=1).run(checkpoint_every=3, stop_after_chunks=4)
+    assert len(_rows(tmp_path)) == 4
+    Trainer(cfg, tmp_path, progress=False, devices=1).run(resume=True, checkpoint_every=100,
+                                                          stop_after_chunks=5)
+    full = _rows(out)
+    assert len(full) > 8 and _rows(tmp_path) == full[:8]
+
+
+def test_latest_restores_by_name_with_plain_orbax(smoke_run, tmp_path):
+    """No mjx_posture needed to read a resume checkpoint: the learner's parts by name."""
+    import shutil
+
+    import orbax.checkpoint as ocp
+
+    from mjx_posture import learner_state
+
+    out, cfg = smoke_run
+    root = out / "checkpoints" / "latest"
+    mngr = ocp.CheckpointManager(root.absolute())
+    tree = mngr.restore(mngr.latest_step(), args=ocp.args.Composite(
+        state=ocp.args.StandardRestore(), meta=ocp.args.JsonRestore()))
+    state, meta = tree["state"], tree["meta"]
+    assert meta["layout"] == learner_state.LAYOUT
+    for part in ("actor", "critic", "actor_target", "critic_target", "actor_opt", "critic_opt",
+                 "normalizer", "replay", "env", "best", "key", "iterations", "episodes"):
+        assert part in state, (part, sorted(state))
+    actor = state["actor"]
+    assert {"coordinator", "ptanh"} <= set(actor)
+    assert {f"policy_{k}" for k in range(8)} <= set(actor)
+    assert len([k for k in actor if k.startswith("observer_")]) == 6
+    S = cfg.num_seeds
+    assert actor["policy_3"]["dense_0"]["kernel"].shape[0] == S
+    assert state["normalizer"]["mean"].shape == (S, 169)
+    assert set(state["best"]) == {"reward", "mean10", "median10"}
+    # A layout this version does not resume is refused, naming what to do.
+    old = tmp_path / "old"
+    shutil.copytree(out, old)
+    from mjx_posture import checkpoint as ck
+
+    ck.save(old, "latest", {"leaf_0000": state["iterations"]}, dict(meta, layout=None), step=10**6)
+    with pytest.raises(ck.CheckpointError, match="layout .* start a new run"):
+        Trainer(cfg, old, progress=False, devices=1).run(resume=True)
+    # A structure that changed is refused with the names that differ.
+    del state["critic"]
+    state["extra"] = {"x": state["iterations"]}
+    ck.save(old, "latest", state, meta, step=10**6 + 1)
+    with pytest.raises(ck.CheckpointError, match="missing: critic/.*unexpected: extra/x"):
+        Trainer(cfg, old, progress=False, devices=1).run(resume=True)
