@@ -14,7 +14,9 @@ Actor (the paper's multi-policy agent):
   ``ptanh_state_dependent=False`` k and x0 are free per-muscle parameters instead.
 
 Parameter tree top-level names (a contract other code relies on): ``observer_<group>``,
-``policy_<k>``, ``coordinator``, ``ptanh``; the critic's is ``critic``.
+``policy_<k>``, ``coordinator``, ``ptanh``; the critic's is ``critic``. The observers and
+the sub-policies are applied as batched einsums over their stacked parameters (one
+kernel per layer instead of one per module), which gives the same values and gradients.
 
 Critic: [obs, action] -> 256 -> 256 -> 256 -> 1 (ReLU).
 """
@@ -82,8 +84,33 @@ class ModularActor(nn.Module):
         self.ptanh = PTanh(self.action_size, c.ptanh_k_min, c.ptanh_state_dependent, name="ptanh")
 
     def features(self, obs):
-        return jnp.concatenate([self.observers[g](obs[..., s]) for g, s in self.obs_groups.items()],
-                               axis=-1)
+        if self.is_initializing():  # creates each observer's parameters under its name
+            return jnp.concatenate([self.observers[g](obs[..., s])
+                                    for g, s in self.obs_groups.items()], axis=-1)
+        # All observers as one batched MLP: inputs zero-padded to the widest group, and
+        # each first-layer kernel padded with zero rows (gradients reach only the real ones).
+        groups = list(self.obs_groups.items())
+        width = max(s.stop - s.start for _, s in groups)
+        x = jnp.stack([jnp.pad(obs[..., s], [(0, 0)] * (obs.ndim - 1) + [(0, width - (s.stop - s.start))])
+                       for _, s in groups], axis=-2)  # (..., G, width)
+        params = [self.observers[g].variables["params"] for g, _ in groups]
+        for i in range(len(self.config.observer_sizes)):
+            w = [p[f"dense_{i}"]["kernel"] for p in params]
+            if i == 0:
+                w = [jnp.pad(k, [(0, width - k.shape[0]), (0, 0)]) for k in w]
+            x = jnp.tanh(jnp.einsum("...gi,gij->...gj", x, jnp.stack(w))
+                         + jnp.stack([p[f"dense_{i}"]["bias"] for p in params]))
+        return x.reshape(x.shape[:-2] + (-1,))  # (..., G * 64), the groups' order
+
+    def policy_outputs(self, h):
+        """(..., K, A): every sub-policy's output, as one batched MLP (two einsums)."""
+        if self.is_initializing():
+            return jnp.stack([p(h) for p in self.policies], axis=-2)
+        params = [p.variables["params"] for p in self.policies]
+        stack = lambda layer, leaf: jnp.stack([p[layer][leaf] for p in params])  # noqa: E731
+        x = jnp.tanh(jnp.einsum("...i,kij->...kj", h, stack("dense_0", "kernel"))
+                     + stack("dense_0", "bias"))
+        return jnp.einsum("...ki,kij->...kj", x, stack("dense_1", "kernel")) + stack("dense_1", "bias")
 
     def weights(self, h):
         """Coordinator weights: (..., K) or, per muscle, (..., K, A); they sum to 1 over K."""
@@ -95,7 +122,7 @@ class ModularActor(nn.Module):
 
     def __call__(self, obs, return_details: bool = False):
         h = self.features(obs)
-        outs = jnp.stack([p(h) for p in self.policies], axis=-2)  # (..., K, A)
+        outs = self.policy_outputs(h)  # (..., K, A)
         w = self.weights(h)
         if self.config.per_muscle_coordination:
             z = jnp.sum(w * outs, axis=-2)

@@ -58,6 +58,35 @@ def test_actor_shapes_ranges_and_names(per_muscle):
     assert float(w.min()) >= 0.0
 
 
+def test_batched_actor_equals_its_modules_one_by_one():
+    """The observers and sub-policies run as batched einsums; each module applied on its
+    own (the parameters' meaning) gives the same features, outputs and gradients."""
+    actor = ModularActor(OBS_GROUPS, 22, NetworkConfig())
+    params = actor.init(jax.random.PRNGKey(0), jnp.zeros(169))["params"]
+    obs = jax.random.normal(jax.random.PRNGKey(2), (32, 169))
+
+    def one_by_one(p):
+        def mlp(q, x, n, final):
+            for i in range(n):
+                x = x @ q[f"dense_{i}"]["kernel"] + q[f"dense_{i}"]["bias"]
+                x = jnp.tanh(x) if (i < n - 1 or final) else x
+            return x
+        h = jnp.concatenate([mlp(p[f"observer_{g}"], obs[:, s], 3, True)
+                             for g, s in OBS_GROUPS.items()], -1)
+        return h, jnp.stack([mlp(p[f"policy_{k}"], h, 2, False) for k in range(8)], -2)
+
+    h_ref, outs_ref = one_by_one(params)
+    _, det = actor.apply({"params": params}, obs, return_details=True)
+    h = actor.apply({"params": params}, obs, method=ModularActor.features)
+    np.testing.assert_allclose(np.asarray(h), np.asarray(h_ref), atol=1e-5)
+    np.testing.assert_allclose(np.asarray(det["policy_outputs"]), np.asarray(outs_ref), atol=1e-5)
+    g = jax.grad(lambda p: jnp.sum(actor.apply({"params": p}, obs, return_details=True)[1]["policy_outputs"] ** 2))(params)
+    g_ref = jax.grad(lambda p: jnp.sum(one_by_one(p)[1] ** 2))(params)
+    for name in [f"observer_{k}" for k in OBS_GROUPS] + [f"policy_{k}" for k in range(8)]:
+        for a, b in zip(jax.tree_util.tree_leaves(g[name]), jax.tree_util.tree_leaves(g_ref[name])):
+            np.testing.assert_allclose(np.asarray(a), np.asarray(b), rtol=1e-4, atol=1e-5)
+
+
 def test_ptanh_is_parameterised_tanh():
     actor = ModularActor(OBS_GROUPS, 22, NetworkConfig())
     params = actor.init(jax.random.PRNGKey(0), jnp.zeros(169))["params"]
