@@ -54,13 +54,15 @@ def bench_mjx(batch: int, steps: int, repeats: int, substeps: int, tendon: str,
 
     env = make_env(auto_reset=True, substeps=substeps, tendon=tendon, contact=contact)
     step = jax.vmap(env.step)
-    shard = None
-    if devices > 1:
-        from jax.sharding import Mesh, NamedSharding, PartitionSpec as P
+    from jax.sharding import NamedSharding, PartitionSpec as P
 
-        if batch % devices:
-            raise SystemExit(f"--batch {batch} is not divisible by --devices {devices}")
-        shard = NamedSharding(Mesh(np.array(jax.devices()[:devices]), ("dev",)), P("dev"))
+    from mjx_posture import devices as dv
+
+    try:
+        mesh = dv.mesh(devices, **{"--batch": batch})
+    except ValueError as e:
+        raise SystemExit(str(e)) from None
+    shard = None if mesh is None else NamedSharding(mesh, P(dv.AXIS))
 
     def run(states, key):
         def body(s, k):
@@ -147,7 +149,7 @@ def main(argv=None):
                     help="mjx: shard the batch over N devices (on a CPU, N cores)")
     ap.add_argument("--out", type=Path, help="write results JSON here")
     args = ap.parse_args(argv)
-    from mjx_posture.train import setup_host_devices
+    from mjx_posture.devices import setup_host_devices
 
     setup_host_devices(args.devices)
     info = machine_info()

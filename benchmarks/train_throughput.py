@@ -68,7 +68,7 @@ def main(argv=None):
     ap.add_argument("--devices", type=int, default=1, help="shard envs/replay/batches over N devices")
     ap.add_argument("--out", type=Path)
     args = ap.parse_args(argv)
-    from mjx_posture.train import setup_host_devices
+    from mjx_posture.devices import setup_host_devices
 
     setup_host_devices(args.devices)
     info = machine_info()

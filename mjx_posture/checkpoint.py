@@ -9,7 +9,6 @@ and renames it when complete, so a killed run never leaves a half-written checkp
 
 from __future__ import annotations
 
-import json
 from pathlib import Path
 
 import jax
@@ -92,11 +91,3 @@ def make_agent(cfg):
     from mjx_posture.env import ACTION_SIZE, OBS_GROUPS, OBS_SIZE
 
     return DDPG(cfg.ddpg, cfg.network, OBS_GROUPS, OBS_SIZE, ACTION_SIZE)
-
-
-def write_json(path: Path, data) -> None:
-    """Atomic JSON write (temp file, then rename)."""
-    path = Path(path)
-    tmp = path.with_suffix(path.suffix + ".tmp")
-    tmp.write_text(json.dumps(data, indent=1))
-    tmp.replace(path)

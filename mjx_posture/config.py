@@ -235,7 +235,6 @@ class TrainConfig:
     num_envs: int = 16
     chunk_steps: int = 100  # env steps per compiled chunk (host syncs between chunks)
     max_env_steps: int = 0  # 0: unlimited (stages decide); else a hard cap per seed
-    eval_seeds: tuple = (10638, 12190, 12944, 13734, 14798)  # the paper's test seeds
     env: EnvConfig = EnvConfig()
     network: NetworkConfig = NetworkConfig()
     ddpg: DDPGConfig = DDPGConfig()

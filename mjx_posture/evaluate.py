@@ -124,12 +124,10 @@ class Evaluator:
 
         from mjx_posture.env import Scenario
 
+        from mjx_posture import devices as dv
+
         block = block or default_block()
-        if devices < 1 or devices > len(jax.devices()):
-            raise ValueError(f"--devices {devices}: {len(jax.devices())} device(s) available")
-        if block % devices:
-            raise ValueError(f"--block {block} cannot be split evenly over {devices} devices; "
-                             f"use a multiple of {devices}")
+        mesh = dv.mesh(devices, **{"--block": block})
         self.env, self.agent, self.horizon, self.block = env, agent, horizon, block
         max_steps = int(round(horizon / env.dt))
         step = jax.vmap(env.step)
@@ -166,13 +164,12 @@ class Evaluator:
             s, done, standing, why, steps = jax.lax.while_loop(cond, chunk_fn, init)
             return jnp.where(done, standing, horizon), why, steps
 
-        if devices == 1:
+        if mesh is None:
             self._run = jax.jit(run)
         else:
-            from jax.sharding import Mesh, NamedSharding, PartitionSpec as P
+            from jax.sharding import NamedSharding, PartitionSpec as P
 
-            mesh = Mesh(np.array(jax.devices()[:devices]), ("dev",))
-            rep, split = NamedSharding(mesh, P()), NamedSharding(mesh, P("dev"))
+            rep, split = NamedSharding(mesh, P()), NamedSharding(mesh, P(dv.AXIS))
             self._run = jax.jit(run, in_shardings=(rep, rep, split, split, split),
                                 out_shardings=(split, split, rep))
 
@@ -372,8 +369,9 @@ def evaluate_run(run: Path, checkpoint: str, protocols, args, label_prefix: str)
 
     agent, actors, norm, cfg, meta = ck.load_policy(run, checkpoint)
     env = make_env(cfg.env, time_limit=args.horizon)
-    block = args.block or default_block()
     devices = args.devices or (len(jax.devices()) if jax.devices()[0].platform == "gpu" else 1)
+    # On a CPU one test per block, or one per device when the tests are split.
+    block = args.block or (default_block() if devices == 1 else max(default_block(), devices))
     try:
         ev = Evaluator(env, agent, args.horizon, block=block, devices=devices)
     except ValueError as e:
@@ -430,6 +428,9 @@ def agents_from(runs, default_checkpoint: str):
 
 def main(argv=None):
     args = parse_args(argv)
+    from mjx_posture.devices import setup_host_devices
+
+    setup_host_devices(args.devices)  # --devices N on a CPU: N host devices, before JAX starts
     from mjx_posture import checkpoint as ck
 
     protocols = protocols_from(args.protocol)

@@ -75,15 +75,6 @@ def default_params(dtype=jnp.float32) -> MuscleParams:
 
 
 # ----------------------------------------------------------------------- activation
-def activation_tau(u, a, p: MuscleParams):
-    """OpenSim 4 time constant (s) for excitation ``u`` and activation ``a``."""
-    return jnp.where(u > a, p.tau_act * (0.5 + 1.5 * a), p.tau_deact / (0.5 + 1.5 * a))
-
-
-def activation_rate(u, a, p: MuscleParams):
-    return (u - a) / activation_tau(u, a, p)
-
-
 def activation_step(u, a, dt, p: MuscleParams):
     """Advance activation by ``dt`` (excitation ``u`` held constant).
 

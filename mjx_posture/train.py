@@ -224,35 +224,12 @@ def build(cfg, env=None, mesh=None):
 
 # ============================================================================== host side
 def make_mesh(devices: int | None, num_envs: int, batch_size: int):
-    """A 1-D device mesh (axis ``"dev"``) or None for one device.
+    """The training mesh (:func:`mjx_posture.devices.mesh`) or None for one device: envs,
+    replay rows and gradient batches are split, so both sizes must divide."""
+    from mjx_posture import devices as dv
 
-    An explicit ``devices`` that does not divide the work is an error; by default the
-    largest number of local devices that divides ``num_envs`` and ``batch_size``.
-    """
-    import jax
-    from jax.sharding import Mesh
-
-    local = jax.local_devices()
-    if devices is None:
-        # Accelerators: as many as divide the work. CPU "devices" are opt-in (--devices):
-        # XLA's CPU runtime (jaxlib 0.10) can hang with several host devices and large
-        # per-device batches (seen at >= 256 envs per device on 2 cores).
-        if local[0].platform == "cpu":
-            return None
-        devices = max(d for d in range(1, len(local) + 1)
-                      if num_envs % d == 0 and batch_size % d == 0)
-    else:
-        if not 1 <= devices <= len(jax.devices()):
-            raise ValueError(f"--devices {devices}: {len(jax.devices())} device(s) available "
-                             f"({jax.devices()[0].platform})")
-        bad = [f"num_envs = {num_envs}"] if num_envs % devices else []
-        bad += [f"ddpg.batch_size = {batch_size}"] if batch_size % devices else []
-        if bad:
-            raise ValueError(f"--devices {devices}: {' and '.join(bad)} cannot be split evenly "
-                             f"over {devices} devices; use a multiple of {devices}")
-    if devices == 1:
-        return None
-    return Mesh(np.array(jax.devices()[:devices]), ("dev",))
+    split = dict(num_envs=num_envs, **{"ddpg.batch_size": batch_size})
+    return dv.mesh(dv.default_count(**split) if devices is None else devices, **split)
 
 
 def carry_shardings(carry_shape, mesh):
@@ -674,8 +651,6 @@ def parse_args(argv=None):
                     help="spread envs, replay and gradient batches over N devices (default: all "
                          "local accelerators that divide num_envs and batch_size; on a CPU, 1; "
                          "--devices 2 on a 2-core CPU runs one device per core)")
-    ap.add_argument("--distributed", action="store_true",
-                    help="call jax.distributed.initialize() first (one process per host; see README)")
     ap.add_argument("--resume", action="store_true", help="continue a killed run from checkpoints/latest")
     ap.add_argument("--checkpoint-every", type=int, default=10, metavar="CHUNKS",
                     help="write checkpoints/latest every this many chunks (default 10)")
@@ -704,20 +679,9 @@ def default_config_path() -> Path:
     raise SystemExit("no --config given and the built-in configs/smoke.yaml is missing")
 
 
-def setup_host_devices(n: int | None):
-    """Let ``--devices N`` work on a CPU: expose N host devices to XLA (each then runs on
-    its own thread). Must run before JAX initialises; an explicit setting wins."""
-    flags = os.environ.get("XLA_FLAGS", "")
-    if n and n > 1 and "xla_force_host_platform_device_count" not in flags:
-        os.environ["XLA_FLAGS"] = f"{flags} --xla_force_host_platform_device_count={n}".strip()
-
-
-def setup_jax(cfg, compile_cache: bool, distributed: bool = False):
+def setup_jax(cfg, compile_cache: bool):
     """Process-wide JAX settings, done only in the entry point."""
     import jax
-
-    if distributed:
-        jax.distributed.initialize()
 
     jax.config.update("jax_default_matmul_precision", cfg.matmul_precision)
     if compile_cache:
@@ -729,6 +693,8 @@ def setup_jax(cfg, compile_cache: bool, distributed: bool = False):
 
 def main(argv=None):
     args = parse_args(argv)
+    from mjx_posture.devices import setup_host_devices
+
     setup_host_devices(args.devices)
     from mjx_posture.config import ConfigError
 
@@ -748,7 +714,7 @@ def main(argv=None):
         raise SystemExit(f"--resume: no checkpoints/latest in {out}")
     if not args.resume and (out / "checkpoints").is_dir() and any((out / "checkpoints").iterdir()):
         raise SystemExit(f"{out} already holds a run; use --resume to continue it or another --out")
-    setup_jax(cfg, not args.no_compile_cache, args.distributed)
+    setup_jax(cfg, not args.no_compile_cache)
     try:
         trainer = Trainer(cfg, out, progress=not args.no_progress, devices=args.devices)
     except ValueError as e:

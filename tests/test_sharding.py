@@ -96,5 +96,26 @@ def test_sharded_evaluation_matches(env):
     one = Evaluator(env, ConstAgent(), horizon=3.0, block=4, devices=1).standing_times({}, None, trials)[0]
     four = Evaluator(env, ConstAgent(), horizon=3.0, block=4, devices=4).standing_times({}, None, trials)[0]
     np.testing.assert_allclose(four, one, atol=0.0101)  # at most one control step apart
-    with pytest.raises(ValueError, match="--block 6 cannot be split evenly over 4 devices"):
+    with pytest.raises(ValueError, match="--devices 4: --block 6 cannot be split evenly over 4 devices"):
         Evaluator(env, ConstAgent(), horizon=3.0, block=6, devices=4)
+
+
+def test_evaluate_sets_up_cpu_devices_before_jax_starts(tmp_path):
+    """``evaluate --devices 2`` on a CPU gets 2 host devices (conftest's 4 are not inherited)."""
+    import os
+    import subprocess
+    import sys
+
+    code = ("from mjx_posture import evaluate\n"
+            "try:\n"
+            f"    evaluate.main(['--run', {str(tmp_path)!r}, '--devices', '2', '--out', {str(tmp_path / 'o')!r}])\n"
+            "except SystemExit as e:\n"
+            "    assert 'not a training run' in str(e), e\n"
+            "import jax\n"
+            "print(len(jax.devices()), jax.devices()[0].platform)\n")
+    env = {k: v for k, v in os.environ.items() if k != "XLA_FLAGS"}
+    env["JAX_PLATFORMS"] = "cpu"
+    out = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True,
+                         timeout=300)
+    assert out.returncode == 0, out.stderr
+    assert out.stdout.split()[-2:] == ["2", "cpu"], out.stdout

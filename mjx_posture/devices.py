@@ -1,0 +1,60 @@
+"""Devices: host-device setup for CPUs, and the one 1-D mesh (axis ``"dev"``) every
+sharded computation here uses (training, evaluation, the benchmarks).
+
+On a CPU, ``--devices N`` (N > 1) must split the host into N XLA devices before JAX
+initialises (:func:`setup_host_devices`); entry points call it first thing.
+"""
+
+from __future__ import annotations
+
+import os
+
+import numpy as np
+
+AXIS = "dev"
+
+
+def setup_host_devices(n: int | None) -> None:
+    """Let ``--devices N`` work on a CPU: expose N host devices to XLA (each then runs on
+    its own thread). Must run before JAX initialises; an explicit setting wins."""
+    flags = os.environ.get("XLA_FLAGS", "")
+    if n and n > 1 and "xla_force_host_platform_device_count" not in flags:
+        os.environ["XLA_FLAGS"] = f"{flags} --xla_force_host_platform_device_count={n}".strip()
+
+
+def mesh(devices: int, **split: int):
+    """A 1-D mesh over the first ``devices`` devices, or None for one device.
+
+    ``split`` names the sizes that are cut along the mesh (e.g. ``num_envs=4096``); one
+    that ``devices`` does not divide is an error naming it.
+    """
+    import jax
+    from jax.sharding import Mesh
+
+    have = len(jax.devices())
+    if not 1 <= devices <= have:
+        raise ValueError(f"--devices {devices}: {have} device(s) available "
+                         f"({jax.devices()[0].platform})")
+    bad = [f"{name} {size}" if name.startswith("--") else f"{name} = {size}"
+           for name, size in split.items() if size % devices]
+    if bad:
+        raise ValueError(f"--devices {devices}: {' and '.join(bad)} cannot be split evenly "
+                         f"over {devices} devices; use a multiple of {devices}")
+    if devices == 1:
+        return None
+    return Mesh(np.array(jax.devices()[:devices]), (AXIS,))
+
+
+def default_count(**split: int) -> int:
+    """Accelerators: as many local ones as divide every size in ``split``. CPUs: 1.
+
+    CPU "devices" are opt-in (``--devices``): XLA's CPU runtime (jaxlib 0.10) can hang
+    with several host devices and large per-device batches (seen at >= 256 envs per
+    device on 2 cores).
+    """
+    import jax
+
+    local = jax.local_devices()
+    if local[0].platform == "cpu":
+        return 1
+    return max(d for d in range(1, len(local) + 1) if all(s % d == 0 for s in split.values()))
