@@ -470,8 +470,14 @@ def load(path: str | Path, overrides: Sequence[str] = ()) -> TrainConfig:
     data = yaml.safe_load(path.read_text()) or {}
     if not isinstance(data, Mapping):
         raise ConfigError(f"{path}: the top level must be a mapping of TrainConfig fields")
+    # Keys that earlier versions wrote into a run's config.yaml and that meant nothing:
+    # dropped, so that those runs still load for evaluation.
+    data = {k: v for k, v in data.items() if k not in RETIRED_KEYS}
     cfg = from_dict(TrainConfig, data)
     return apply_overrides(cfg, overrides) if overrides else cfg
+
+
+RETIRED_KEYS = ("eval_seeds",)  # unused by anything (evaluate has --seeds)
 
 
 def dump(cfg, path: str | Path) -> None:
