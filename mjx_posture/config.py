@@ -462,11 +462,34 @@ def apply_overrides(cfg, overrides: Sequence[str]):
     return from_dict(type(cfg), data)
 
 
-def load(path: str | Path, overrides: Sequence[str] = ()) -> TrainConfig:
-    """Load a TrainConfig from YAML (missing keys take defaults), then overrides."""
+BUILTIN_CONFIGS = Path(__file__).resolve().parent / "configs"  # the repo's configs/, shipped
+
+
+def builtin_configs() -> list[str]:
+    """Names of the configs shipped with the package (``configs/*.yaml``)."""
+    return sorted(p.stem for p in BUILTIN_CONFIGS.glob("*.yaml"))
+
+
+def config_path(path: str | Path) -> Path:
+    """``path`` if it is a file; else the shipped config of that name (``smoke``,
+    ``smoke.yaml`` and ``configs/smoke.yaml`` all name it), so the README's commands
+    work from any directory after ``pip install``."""
     path = Path(path)
-    if not path.is_file():
-        raise ConfigError(f"config file {str(path)!r} does not exist")
+    if path.is_file():
+        return path
+    name = path.name if path.suffix in (".yaml", ".yml") else path.name + ".yaml"
+    shipped = BUILTIN_CONFIGS / name
+    if path.parent in (Path("."), Path("configs")) and shipped.is_file():
+        return shipped
+    raise ConfigError(f"config file {str(path)!r} does not exist; built-in configs: "
+                      f"{', '.join(builtin_configs()) or 'none'}")
+
+
+def load(path: str | Path, overrides: Sequence[str] = ()) -> TrainConfig:
+    """Load a TrainConfig from YAML (missing keys take defaults), then overrides.
+
+    ``path`` may name a shipped config (:func:`config_path`)."""
+    path = config_path(path)
     data = yaml.safe_load(path.read_text()) or {}
     if not isinstance(data, Mapping):
         raise ConfigError(f"{path}: the top level must be a mapping of TrainConfig fields")

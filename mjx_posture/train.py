@@ -632,7 +632,6 @@ def _postfix(rows):
 
 
 # ================================================================================== CLI
-SMOKE_YAML = Path(__file__).resolve().parent.parent / "configs" / "smoke.yaml"
 
 
 def parse_args(argv=None):
@@ -640,7 +639,9 @@ def parse_args(argv=None):
         prog="python -m mjx_posture.train", description=__doc__,
         formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--config", type=Path,
-                    help="YAML TrainConfig (default: the built-in CPU-friendly smoke config); "
+                    help="YAML TrainConfig, or the name of a shipped one (smoke, iterative, "
+                         "iterative_refined, baseline, baseline_refined, gpu_*; configs/NAME.yaml "
+                         "works from any directory; default: the CPU-friendly smoke config); "
                          "keys missing from the file take the defaults of mjx_posture/config.py")
     ap.add_argument("--out", type=Path, help="run directory (default: runs/<config name>)")
     ap.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE",
@@ -674,9 +675,12 @@ def resolve_config(args):
 
 
 def default_config_path() -> Path:
-    if SMOKE_YAML.is_file():
-        return SMOKE_YAML
-    raise SystemExit("no --config given and the built-in configs/smoke.yaml is missing")
+    from mjx_posture import config as cfgmod
+
+    path = cfgmod.BUILTIN_CONFIGS / "smoke.yaml"
+    if path.is_file():
+        return path
+    raise SystemExit(f"no --config given and the built-in {path} is missing")
 
 
 def setup_jax(cfg, compile_cache: bool):

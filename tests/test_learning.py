@@ -371,6 +371,19 @@ def test_shipped_configs_load():
         assert cfg.stages and cfg.num_envs >= 1, path
         again = C.from_dict(C.TrainConfig, C.to_dict(cfg))
         assert again == cfg, path
+    # Shipped with the package: by name or as configs/NAME.yaml from any directory.
+    assert C.builtin_configs() == sorted(p.stem for p in paths)
+    import os
+
+    here = os.getcwd()
+    try:
+        os.chdir(Path(__file__).parent / "fixtures")
+        for name in ("smoke", "smoke.yaml", "configs/smoke.yaml"):
+            assert C.load(name) == C.load(paths[[p.stem for p in paths].index("smoke")]), name
+        with pytest.raises(C.ConfigError, match=r"'nope.yaml' does not exist; built-in configs: .*smoke"):
+            C.load("nope.yaml")
+    finally:
+        os.chdir(here)
 
 
 @pytest.mark.parametrize("override,match", [
