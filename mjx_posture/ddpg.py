@@ -97,8 +97,9 @@ class DDPG:
         x = norm(obs) if self.net.normalize_obs else obs
         return self.actor.apply({"params": actor_params}, x, return_details=details)
 
-    def explore(self, ts: TrainState, obs, noise, key, random_actions):
-        """Behaviour actions for a batch of observations, and the new noise state.
+    def explore(self, ts: TrainState, obs, noise, key, random_actions, details: bool = False):
+        """Behaviour actions for a batch of observations, and the new noise state (and,
+        with ``details``, the coordinator weights of the deterministic action).
 
         Gaussian: mu + sigma N(0, 1); OU: x <- x - theta x + sigma N(0, 1), mu + x. During
         warm-up (``random_actions``) actions are uniform in [0, 1].
@@ -110,10 +111,15 @@ class DDPG:
             noise = noise - c.ou_theta * noise + c.noise_sigma * eps
         else:
             noise = c.noise_sigma * eps
-        mu = self.policy(ts.actor, ts.norm, obs)
+        mu, det = self.policy(ts.actor, ts.norm, obs, details=True)
         a = jnp.clip(mu + noise, 0.0, 1.0)
         uniform = jax.random.uniform(k_u, a.shape)
-        return jnp.where(random_actions, uniform, a), noise
+        a = jnp.where(random_actions, uniform, a)
+        return (a, noise, det["weights"]) if details else (a, noise)
+
+    def q_value(self, ts: TrainState, obs, act):
+        """The online critic's Q(s, a) for raw observations."""
+        return self._q(ts.critic, ts.norm, obs, act)
 
     # ---------------------------------------------------------------------- update
     def _q(self, critic_params, norm, obs, act):

@@ -74,6 +74,11 @@ def _slices(sizes):
 OBS_GROUPS: dict[str, slice] = _slices(OBS_GROUP_SIZES)
 OBS_SIZE = 169
 ACTION_SIZE = 22
+# Eq. (2)'s penalty terms by name, in the paper's order: sum(m^2), (H - H0)^2, the left
+# and right foot shares, and the missing double support (1 - R_GRF). Each is logged as
+# metrics["penalty_<term>"] (weighted, before the division by the normaliser).
+REWARD_TERMS = ("activation", "height", "foot_left", "foot_right", "contact")
+
 # A state beyond any of these is not a physical human (``info["implausible"]``): joint
 # speeds several times the fastest measured in sport (~40 rad/s at the shoulder in a
 # pitch, ~25 rad/s at the knee in a kick), the body flung or sunk far from the floor.
@@ -265,7 +270,8 @@ class PostureEnv:
     def _zero_metrics(self):
         z = jnp.zeros((), jnp.float32)
         return dict(standing_time=z, episode_return=z, pelvis_height=z, grf_right=z,
-                    grf_left=z, both_feet=z, penalty=z, pelvis_roll=z, penetration=z)
+                    grf_left=z, both_feet=z, penalty=z, pelvis_roll=z, penetration=z,
+                    **{f"penalty_{k}": z for k in REWARD_TERMS})
 
     # ------------------------------------------------------------------------ step
     def _model_for(self, sc: Scenario):
@@ -278,16 +284,22 @@ class PostureEnv:
         return m.replace(geom_quat=m.geom_quat.at[self.info.floor_geom].set(q))
 
     def reward(self, activation, pelvis_height, grf_vertical):
-        """Paper eqs. (1)-(4). ``grf_vertical`` (2,) is (right, left) in N."""
+        """Paper eqs. (1)-(4). ``grf_vertical`` (2,) is (right, left) in N.
+
+        Returns (reward, penalty terms, R_GRF): the terms are eq. (2)'s weighted
+        penalties by name (:data:`REWARD_TERMS`); Penalty is their sum and
+        Reward = grf_bonus R_GRF - Penalty / normaliser.
+        """
         r = self.config.reward
         w = grf_vertical / self.body_weight
         both = jnp.all(grf_vertical > r.contact_threshold).astype(jnp.float32)
-        penalty = (r.w_act * jnp.sum(activation ** 2)
-                   + r.w_height * (pelvis_height - r.h0) ** 2
-                   + r.w_foot * (1.0 - w[1] / r.foot_share) ** 2
-                   + r.w_foot * (1.0 - w[0] / r.foot_share) ** 2
-                   + r.w_contact * (1.0 - both))
-        return r.grf_bonus * both - penalty / r.normaliser, penalty, both
+        terms = dict(activation=r.w_act * jnp.sum(activation ** 2),
+                     height=r.w_height * (pelvis_height - r.h0) ** 2,
+                     foot_left=r.w_foot * (1.0 - w[1] / r.foot_share) ** 2,
+                     foot_right=r.w_foot * (1.0 - w[0] / r.foot_share) ** 2,
+                     contact=r.w_contact * (1.0 - both))
+        penalty = sum(terms[k] for k in REWARD_TERMS)
+        return r.grf_bonus * both - penalty / r.normaliser, terms, both
 
     def _step(self, state: EnvState, action: jax.Array) -> EnvState:
         """One control step (``control_dt``) with excitations ``action`` (22,) in [0, 1]."""
@@ -316,7 +328,8 @@ class PostureEnv:
         obs = clean + sc.obs_sigma * jax.random.normal(k_obs, clean.shape)
         height = d.qpos[self.info.pelvis_ty_qpos]
         grf_v = grf[:, 2]
-        reward, penalty, both = self.reward(ms.activation, height, grf_v)
+        reward, terms, both = self.reward(ms.activation, height, grf_v)
+        penalty = sum(terms[k] for k in REWARD_TERMS)
         steps = state.info["steps"] + 1
         roll = self.pelvis_roll(d_kin)
         nonfinite, implausible = self.broken(d, ms, obs)
@@ -332,7 +345,8 @@ class PostureEnv:
         metrics = dict(standing_time=steps.astype(jnp.float32) * self.dt,
                        episode_return=ep_return, pelvis_height=height,
                        grf_right=grf_v[0], grf_left=grf_v[1], both_feet=both, penalty=penalty,
-                       pelvis_roll=roll, penetration=self.penetration(d_kin, normal))
+                       pelvis_roll=roll, penetration=self.penetration(d_kin, normal),
+                       **{f"penalty_{k}": terms[k] for k in REWARD_TERMS})
         info = dict(key=key, steps=steps, episode_return=ep_return, terminated=terminated,
                     truncated=truncated, final_obs=obs,
                     nonfinite=state.info["nonfinite"] + nonfinite.astype(jnp.float32),

@@ -54,6 +54,7 @@ class LearnerState:
     episodes: Any  # finished episodes, all stages
     ring: Any  # last 10 episode returns (-inf: empty)
     best: Any  # dict rule name ("reward", "mean10", "median10") -> Best
+    mc: Any  # diagnostics.MonteCarlo: each env's episode Q at start and return so far
 
 
 # Top-level renames: the TrainState's fields come up a level, and the names say what is

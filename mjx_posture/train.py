@@ -61,7 +61,7 @@ def build(cfg, env=None, mesh=None):
     """
     import jax
     import jax.numpy as jnp
-    from mjx_posture import replay, schedule
+    from mjx_posture import diagnostics, replay, schedule
     from mjx_posture.ddpg import DDPG
     from mjx_posture.env import make_env
     from mjx_posture.learner_state import Best, LearnerState
@@ -102,7 +102,8 @@ def build(cfg, env=None, mesh=None):
                      noise=jnp.zeros((n_env, env.action_size)), key=k_loop,
                      iterations=jnp.zeros((), jnp.int32), stage_updates=jnp.zeros((), jnp.int32),
                      episodes=jnp.zeros((), jnp.int32), ring=jnp.full((10,), neg),
-                     best={n: fresh_best() for n in ("reward", "mean10", "median10")})
+                     best={n: fresh_best() for n in ("reward", "mean10", "median10")},
+                     mc=diagnostics.MonteCarlo.create(n_env))
 
     def reset_best(carry):
         """New stage: forget the best points and the episode window."""
@@ -133,8 +134,10 @@ def build(cfg, env=None, mesh=None):
         key, k_act, k_upd = jax.random.split(carry.key, 3)
         ts = carry.ts
         obs = carry.env.obs
+        obs_first = carry.env.info["steps"] == 0  # this step begins an episode
         warm = carry.iterations * n_env < cfg.ddpg.warmup_steps
-        action, noise = agent.explore(ts, obs, carry.noise, k_act, warm)
+        action, noise, weights = agent.explore(ts, obs, carry.noise, k_act, warm, details=True)
+        q_now = agent.q_value(ts, obs, action)
         env_state = vstep(carry.env, action)
         done = env_state.done > 0.5
         # A step that ended in a broken state (non-finite or implausible, which the env
@@ -190,7 +193,11 @@ def build(cfg, env=None, mesh=None):
                               iterations=carry.iterations + 1,
                               stage_updates=carry.stage_updates + n_upd)
         ring, episodes, best = track(carry, done, ret, ts, learn)
-        carry = carry.replace(ring=ring, episodes=episodes, best=best)
+        fell = done & (env_state.info["terminated"] > 0.5)
+        mc, diag = diagnostics.step_stats(
+            carry.mc, obs_first, q_now, env_state.reward, fell, ~broken, action, weights,
+            env_state.metrics, cfg.ddpg.gamma)
+        carry = carry.replace(ring=ring, episodes=episodes, best=best, mc=mc)
         stats = dict(
             episodes=jnp.sum(done.astype(jnp.int32)),
             return_sum=jnp.sum(jnp.where(done, ret, 0.0)),
@@ -201,13 +208,15 @@ def build(cfg, env=None, mesh=None):
             q_mean=losses["q_mean"],
             nonfinite=jnp.sum(nonfinite).astype(jnp.int32),
             implausible=jnp.sum(implausible).astype(jnp.int32),
+            **diag,
         )
         return carry, stats
 
     def chunk(carry, spec):
         carry, stats = jax.lax.scan(lambda c, _: iteration(c, spec), carry, None,
                                     length=cfg.chunk_steps)
-        summed = {k: jnp.sum(v) for k, v in stats.items() if k not in ("return_max", "standing_max")}
+        summed = {k: jnp.sum(v, axis=0) for k, v in stats.items()
+                  if k not in ("return_max", "standing_max")}
         summed["return_max"] = jnp.max(stats["return_max"])
         summed["standing_max"] = jnp.max(stats["standing_max"])
         summed["active_policy"] = schedule.active_policy(spec, carry.stage_updates, K)
@@ -262,7 +271,7 @@ class Trainer:
         import jax
         import jax.numpy as jnp
 
-        from mjx_posture import schedule
+        from mjx_posture import diagnostics, schedule
 
         self.cfg = cfg
         self.out = Path(out)
@@ -291,6 +300,7 @@ class Trainer:
         self.saved_best = {}  # checkpoint name -> per-seed episode index last saved
         self.stage_end_trees = {}  # checkpoint name -> per-seed numpy trees (or None)
         self.compile_s = None
+        self.fields = METRIC_FIELDS + diagnostics.fields(cfg.network.num_policies)
 
     @property
     def num_devices(self) -> int:
@@ -502,6 +512,8 @@ class Trainer:
 
     # ---------------------------------------------------------------------- metrics
     def metric_rows(self, stats, wall, d_steps, d_updates):
+        from mjx_posture import diagnostics
+
         rows = []
         for s in range(self.cfg.num_seeds):
             g = lambda k: np.asarray(stats[k])[s]  # noqa: E731
@@ -523,7 +535,8 @@ class Trainer:
                 active_policy=int(g("active_policy")),
                 best_reward=float(g("best_reward")), best_mean10=float(g("best_mean10")),
                 best_median10=float(g("best_median10")), nonfinite=int(g("nonfinite")),
-                implausible=int(g("implausible"))))
+                implausible=int(g("implausible")),
+                **diagnostics.columns(g, self.cfg.network.num_policies)))
         return rows
 
     # ------------------------------------------------------------------------- run
@@ -543,7 +556,7 @@ class Trainer:
             self._truncate_metrics(metrics_path)
         else:
             with metrics_path.open("w", newline="") as f:
-                csv.DictWriter(f, METRIC_FIELDS).writeheader()
+                csv.DictWriter(f, self.fields).writeheader()
         # On --resume too: --set may change what is left (e.g. a stage's budget), and
         # config.yaml must say what the run finally was.
         cfgmod.dump(self.cfg, self.out / "config.yaml")
@@ -576,7 +589,7 @@ class Trainer:
             d_upd = np.asarray(stats["total_updates"]).sum() - d_upd0
             rows = self.metric_rows(stats, wall, d_steps, d_upd)
             with metrics_path.open("a", newline="") as f:
-                w = csv.DictWriter(f, METRIC_FIELDS)
+                w = csv.DictWriter(f, self.fields)
                 for r in rows:
                     w.writerow(r)
             self.save_bests(carry, stats)
@@ -602,7 +615,7 @@ class Trainer:
             rows = list(csv.DictReader(f))
         keep = [r for r in rows if int(r["chunk"]) <= self.chunk_index]
         with path.open("w", newline="") as f:
-            w = csv.DictWriter(f, METRIC_FIELDS)
+            w = csv.DictWriter(f, self.fields)
             w.writeheader()
             w.writerows(keep)
 

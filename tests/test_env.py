@@ -11,7 +11,7 @@ import pytest
 from conftest import BATCH, CHUNK, HORIZON
 from mjx_posture import OBS_GROUPS, OBS_SIZE, Scenario, make_env, rollout
 from mjx_posture.config import ConfigError, EnvConfig, RewardConfig
-from mjx_posture.env import euler_xyz
+from mjx_posture.env import REWARD_TERMS, euler_xyz
 
 T = np.array([[1, 0, 0], [0, 0, -1], [0, 1, 0]], float)  # OpenSim -> MuJoCo
 
@@ -56,12 +56,17 @@ def test_reward_equals_paper_equations(env):
         m = rng.uniform(0, 1, 22)
         H = rng.uniform(0.5, 1.0)
         grf = rng.uniform(0, 1.2 * mg, 2) * (rng.uniform() > 0.2)
-        r, _, both = env.reward(jnp.asarray(m), jnp.asarray(H), jnp.asarray(grf))
+        r, terms, both = env.reward(jnp.asarray(m), jnp.asarray(H), jnp.asarray(grf))
         WR, WL = grf / mg
         R_grf = float(grf[0] > 1.0 and grf[1] > 1.0)
-        penalty = (np.sum(m ** 2) + 16 * (H - 0.94) ** 2 + 64 * (1 - WL / 0.65) ** 2
-                   + 64 * (1 - WR / 0.65) ** 2 + 128 * (1 - R_grf))
+        expect = dict(activation=np.sum(m ** 2), height=16 * (H - 0.94) ** 2,
+                      foot_left=64 * (1 - WL / 0.65) ** 2, foot_right=64 * (1 - WR / 0.65) ** 2,
+                      contact=128 * (1 - R_grf))
+        penalty = sum(expect.values())
         assert float(r) == pytest.approx(2 * R_grf - penalty / 273, rel=1e-5, abs=1e-5)
+        assert list(terms) == list(REWARD_TERMS)
+        for k, v in expect.items():
+            assert float(terms[k]) == pytest.approx(v, rel=1e-5, abs=1e-5), k
         assert float(both) == R_grf
 
 

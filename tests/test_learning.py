@@ -423,3 +423,23 @@ def test_cli_help(capsys):
     out = capsys.readouterr().out
     for flag in ("--config", "--out", "--set", "--seeds", "--resume"):
         assert flag in out
+
+
+def test_monte_carlo_diagnostic_is_the_discounted_return_of_each_episode():
+    from mjx_posture import diagnostics as dg
+
+    mc = dg.MonteCarlo.create(2)
+    w = jnp.full((2, 8), 1 / 8)
+    a = jnp.full((2, 22), 0.5)
+    # env 0: an episode of rewards 1, 2, 3 ending in a fall; env 1 breaks at step 2.
+    seq = [(True, [1.0, 5.0], [False, False], [True, True]),
+           (False, [2.0, jnp.nan], [False, False], [True, False]),
+           (False, [3.0, 1.0], [True, False], [True, True])]
+    for t, (first, r, fell, valid) in enumerate(seq):
+        mc, st = dg.step_stats(mc, jnp.array([first, first or t == 2]), jnp.array([7.0 + t, 9.0]),
+                               jnp.array(r), jnp.array(fell), jnp.array(valid), a, w, {}, 0.5)
+    assert float(st["mc_episodes"]) == 1
+    assert float(st["q_start_sum"]) == pytest.approx(7.0)  # Q at the episode's first step
+    assert float(st["mc_return_sum"]) == pytest.approx(1 + 0.5 * 2 + 0.25 * 3)
+    assert float(mc.ret[1]) == pytest.approx(1.0)  # env 1 restarted after breaking
+    assert float(st["entropy_sum"]) == pytest.approx(2 * np.log(8), rel=1e-5)

@@ -7,6 +7,7 @@ import csv
 import pytest
 
 from mjx_posture import checkpoint as ck
+from mjx_posture.env import REWARD_TERMS
 from mjx_posture.train import TIMING_FIELDS, Trainer
 
 
@@ -25,6 +26,20 @@ def test_smoke_run_writes_the_paper_checkpoints(smoke_run):
     assert {r["stage"] for r in rows} == {"iterative", "refine"}
     assert all(r["nonfinite"] == "0" for r in rows)
     assert (out / "config.yaml").is_file()
+    # Diagnostics (mjx_posture.diagnostics): named reward terms and what the actor does.
+    import math
+
+    for r in rows:
+        terms = [float(r[f"penalty_{k}"]) for k in REWARD_TERMS]
+        assert all(t >= 0 for t in terms) and 0 <= float(r["r_grf"]) <= 1
+        assert float(r["penalty_contact"]) == pytest.approx(128 * (1 - float(r["r_grf"])), abs=1e-3)
+        assert 0 <= float(r["excitation_mean"]) <= 1 and 0 <= float(r["excitation_saturated"]) <= 1
+        shares = [float(r[f"coordinator_share_{k}"]) for k in range(8)]
+        assert sum(shares) == pytest.approx(1.0, abs=1e-4)
+        assert 0 <= float(r["coordinator_entropy"]) <= math.log(8) + 1e-5
+    falls = [r for r in rows if int(r["mc_episodes"]) > 0]
+    assert falls and all(math.isfinite(float(r["q_start_mean"])) for r in falls)
+    assert all(r["q_start_mean"] == "" for r in rows if int(r["mc_episodes"]) == 0)
 
 
 def test_resume_after_kill_reproduces_metrics(smoke_run, tmp_path):
