@@ -8,12 +8,14 @@ import jax
 import numpy as np
 import pytest
 
+from mjx_posture import diagnostics
 from mjx_posture.toy_env import PointReach
 from mjx_posture.train import TIMING_FIELDS, Trainer, carry_shardings
 from test_learning import toy_config
 
 NUMERIC = ("episode_return_mean", "episode_return_max", "standing_time_mean", "standing_time_max",
-           "critic_loss", "actor_loss", "q_mean", "best_reward", "best_mean10", "best_median10")
+           "critic_loss", "actor_loss", "q_mean", "best_reward", "best_mean10", "best_median10") + tuple(
+    f for f in diagnostics.fields(0) if f != "mc_episodes")
 
 
 def test_four_cpu_devices_are_available():
@@ -41,10 +43,11 @@ def test_sharded_training_matches_one_device(tmp_path):
     assert carry.buffer.data.obs.sharding.shard_shape(carry.buffer.data.obs.shape)[2] == 4
     a, b = _metrics(one), _metrics(four)
     assert len(a) == len(b) >= 3
+    numeric = NUMERIC + tuple(k for k in a[0] if k.startswith("coordinator_share_"))
     for ra, rb in zip(a, b):
-        assert {k: v for k, v in ra.items() if k not in TIMING_FIELDS + NUMERIC} == \
-               {k: v for k, v in rb.items() if k not in TIMING_FIELDS + NUMERIC}
-        for k in NUMERIC:
+        assert {k: v for k, v in ra.items() if k not in TIMING_FIELDS + numeric} == \
+               {k: v for k, v in rb.items() if k not in TIMING_FIELDS + numeric}
+        for k in numeric:
             if ra[k] == "":
                 assert rb[k] == ""
                 continue

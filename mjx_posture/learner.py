@@ -1,0 +1,219 @@
+"""The compiled training loop: one ``lax.scan`` chunk of DDPG iterations on the device.
+
+:func:`build` returns the pure functions the trainer compiles: ``init(key)`` makes a
+seed's :class:`~mjx_posture.learner_state.LearnerState`; ``chunk(state, spec)`` runs
+``chunk_steps`` iterations, each (1) acting in ``num_envs`` environments with exploration
+noise, (2) stepping them (auto-reset), (3) writing the transitions to the device replay
+buffer, (4) doing ``updates_per_step`` masked DDPG updates, and (5) tracking the paper's
+checkpoint-selection rules and the diagnostics (:mod:`mjx_posture.diagnostics`) at every
+episode end. ``num_seeds`` agents run side by side under ``vmap``. :func:`make_mesh` and
+:func:`carry_shardings` place the state on several devices.
+"""
+
+from __future__ import annotations
+
+
+def build(cfg, env=None, mesh=None):
+    """Build (env, agent, init_fn, chunk_fn, reset_best_fn) for a TrainConfig.
+
+    ``env`` overrides the posture env (any object with the same interface, e.g.
+    :class:`toy_env.PointReach`). With a ``mesh`` (axis ``"dev"``), each gradient
+    batch is constrained to be split over the devices, so gradients are computed
+    data-parallel and summed by XLA; envs and replay rows are sharded by the caller.
+    """
+    import jax
+    import jax.numpy as jnp
+    from mjx_posture import diagnostics, replay, schedule
+    from mjx_posture.ddpg import DDPG
+    from mjx_posture.env import make_env
+    from mjx_posture.learner_state import Best, LearnerState
+
+    if env is None:
+        env = make_env(cfg.env, auto_reset=True)
+        obs_groups = __import__("mjx_posture.env", fromlist=["OBS_GROUPS"]).OBS_GROUPS
+    else:
+        obs_groups = env.obs_groups
+    agent = DDPG(cfg.ddpg, cfg.network, obs_groups, env.observation_size, env.action_size)
+    n_env = cfg.num_envs
+    K = cfg.network.num_policies
+    U = cfg.ddpg.updates_per_step
+    bs = cfg.ddpg.batch_size
+    vstep = jax.vmap(env.step)
+    vreset = jax.vmap(env.reset)
+    neg = jnp.asarray(-jnp.inf, jnp.float32)
+
+    def constrain_batch(batch):
+        if mesh is None:
+            return batch
+        from jax.sharding import NamedSharding, PartitionSpec as P
+
+        return jax.tree_util.tree_map(
+            lambda x: jax.lax.with_sharding_constraint(x, NamedSharding(mesh, P("dev"))), batch)
+
+    def init(key):
+        k_agent, k_env, k_loop = jax.random.split(key, 3)
+        ts = agent.init(k_agent)
+        env_state = vreset(jax.random.split(k_env, n_env))
+
+        def fresh_best():
+            return Best(neg, ts.actor, ts.norm, jnp.zeros((), jnp.int32), jnp.zeros((), jnp.int32))
+
+        return LearnerState(ts=ts, env=env_state,
+                     buffer=replay.init(cfg.ddpg.buffer_size, n_env, env.observation_size,
+                                        env.action_size),
+                     noise=jnp.zeros((n_env, env.action_size)), key=k_loop,
+                     iterations=jnp.zeros((), jnp.int32), stage_updates=jnp.zeros((), jnp.int32),
+                     episodes=jnp.zeros((), jnp.int32), ring=jnp.full((10,), neg),
+                     best={n: fresh_best() for n in ("reward", "mean10", "median10")},
+                     mc=diagnostics.MonteCarlo.create(n_env))
+
+    def reset_best(carry):
+        """New stage: forget the best points and the episode window."""
+        best = {n: b.replace(value=neg) for n, b in carry.best.items()}
+        return carry.replace(best=best, ring=jnp.full((10,), neg),
+                             stage_updates=jnp.zeros((), jnp.int32))
+
+    def track(carry, done, ret, ts, enabled):
+        n_done = jnp.sum(done.astype(jnp.int32))
+        order = jnp.cumsum(done.astype(jnp.int32)) - 1
+        keep = done & (order >= n_done - 10)
+        pos = jnp.where(keep, (carry.episodes + order) % 10, 10)
+        ring = carry.ring.at[pos].set(ret, mode="drop")
+        episodes = carry.episodes + n_done
+        any_done = n_done > 0
+        full = episodes >= 10
+        values = dict(reward=jnp.max(jnp.where(done, ret, neg)),
+                      mean10=jnp.where(full, jnp.mean(ring), neg),
+                      median10=jnp.where(full, jnp.median(ring), neg))
+        best = {}
+        for name, b in carry.best.items():
+            better = enabled & any_done & (values[name] > b.value)
+            cand = Best(values[name], ts.actor, ts.norm, episodes, carry.iterations * n_env)
+            best[name] = jax.tree_util.tree_map(lambda x, y: jnp.where(better, x, y), cand, b)
+        return ring, episodes, best
+
+    def iteration(carry, spec):
+        key, k_act, k_upd = jax.random.split(carry.key, 3)
+        ts = carry.ts
+        obs = carry.env.obs
+        obs_first = carry.env.info["steps"] == 0  # this step begins an episode
+        warm = carry.iterations * n_env < cfg.ddpg.warmup_steps
+        action, noise, weights = agent.explore(ts, obs, carry.noise, k_act, warm, details=True)
+        q_now = agent.q_value(ts, obs, action)
+        env_state = vstep(carry.env, action)
+        done = env_state.done > 0.5
+        # A step that ended in a broken state (non-finite or implausible, which the env
+        # also ends and resets) must never reach the learner: it is stored weightless
+        # and zeroed, left out of the episode statistics, and counted per seed.
+        nonfinite = env_state.info["nonfinite"] - carry.env.info["nonfinite"]
+        implausible = env_state.info["implausible"] - carry.env.info["implausible"]
+        fields = (obs, action, env_state.reward[:, None], env_state.info["final_obs"])
+        finite = jnp.all(jnp.concatenate([jnp.isfinite(x) for x in fields], axis=1), axis=1)
+        nonfinite = jnp.maximum(nonfinite, (~finite).astype(nonfinite.dtype))
+        broken = (nonfinite + implausible) > 0
+        trans = replay.Transition(obs, action, env_state.reward, env_state.info["final_obs"],
+                                  env_state.info["terminated"], (~broken).astype(jnp.float32))
+        trans = jax.tree_util.tree_map(
+            lambda x: jnp.where(broken.reshape((-1,) + (1,) * (x.ndim - 1)), jnp.zeros_like(x), x),
+            trans)
+        done = done & ~broken
+        # This iteration's batches come from the buffer as it was before this row,
+        # drawn at once outside the update loop: a buffer captured by the loop (or the
+        # cond) becomes one of its operands, which makes XLA copy it every iteration.
+        batches, buffer = replay.sample_then_insert(carry.buffer, k_upd, U * bs, trans)
+        batches = jax.tree_util.tree_map(lambda x: x.reshape((U, bs) + x.shape[1:]), batches)
+        learn = spec.enabled
+        if cfg.network.normalize_obs:
+            # Frozen with the observers and the critic (schedule.normalizer_trains). It sees
+            # the observations acted on (always finite: a broken env was reset), not the
+            # zeroed replay rows.
+            learn_norm = learn & schedule.normalizer_trains(spec)
+            ts = ts.replace(norm=jax.tree_util.tree_map(
+                lambda a, b: jnp.where(learn_norm, a, b), ts.norm.update(obs), ts.norm))
+        noise = jnp.where(done[:, None], 0.0, noise)
+        can_update = (carry.buffer.size >= bs) & ~warm & learn
+
+        def do_updates(ts):
+            def one(c, batch):
+                ts, i, acc = c
+                active = schedule.active_policy(spec, carry.stage_updates + i, K)
+                ts, m = agent.update(ts, constrain_batch(batch), spec, active)
+                return (ts, i + 1, jax.tree_util.tree_map(jnp.add, acc, m)), None
+
+            zero = dict(critic_loss=jnp.zeros(()), actor_loss=jnp.zeros(()), q_mean=jnp.zeros(()))
+            (ts, _, acc), _ = jax.lax.scan(one, (ts, jnp.zeros((), jnp.int32), zero), batches)
+            return ts, acc
+
+        def skip(ts):
+            return ts, dict(critic_loss=jnp.zeros(()), actor_loss=jnp.zeros(()), q_mean=jnp.zeros(()))
+
+        ts, losses = jax.lax.cond(can_update, do_updates, skip, ts)
+        n_upd = U * can_update.astype(jnp.int32)
+        ret = env_state.metrics["episode_return"]
+        standing = env_state.metrics["standing_time"]
+        carry = carry.replace(ts=ts, env=env_state, buffer=buffer, noise=noise, key=key,
+                              iterations=carry.iterations + 1,
+                              stage_updates=carry.stage_updates + n_upd)
+        ring, episodes, best = track(carry, done, ret, ts, learn)
+        fell = done & (env_state.info["terminated"] > 0.5)
+        mc, diag = diagnostics.step_stats(
+            carry.mc, obs_first, q_now, env_state.reward, fell, ~broken, action, weights,
+            env_state.metrics, cfg.ddpg.gamma)
+        carry = carry.replace(ring=ring, episodes=episodes, best=best, mc=mc)
+        stats = dict(
+            episodes=jnp.sum(done.astype(jnp.int32)),
+            return_sum=jnp.sum(jnp.where(done, ret, 0.0)),
+            return_max=jnp.max(jnp.where(done, ret, neg)),
+            standing_sum=jnp.sum(jnp.where(done, standing, 0.0)),
+            standing_max=jnp.max(jnp.where(done, standing, 0.0)),
+            updates=n_upd, critic_loss=losses["critic_loss"], actor_loss=losses["actor_loss"],
+            q_mean=losses["q_mean"],
+            nonfinite=jnp.sum(nonfinite).astype(jnp.int32),
+            implausible=jnp.sum(implausible).astype(jnp.int32),
+            **diag,
+        )
+        return carry, stats
+
+    def chunk(carry, spec):
+        carry, stats = jax.lax.scan(lambda c, _: iteration(c, spec), carry, None,
+                                    length=cfg.chunk_steps)
+        summed = {k: jnp.sum(v, axis=0) for k, v in stats.items()
+                  if k not in ("return_max", "standing_max")}
+        summed["return_max"] = jnp.max(stats["return_max"])
+        summed["standing_max"] = jnp.max(stats["standing_max"])
+        summed["active_policy"] = schedule.active_policy(spec, carry.stage_updates, K)
+        summed["iterations"] = carry.iterations
+        summed["total_episodes"] = carry.episodes
+        summed["total_updates"] = carry.ts.updates
+        for name, b in carry.best.items():
+            summed[f"best_{name}"] = b.value
+            summed[f"best_{name}_episode"] = b.episode
+        return carry, summed
+
+    return env, agent, init, chunk, reset_best
+
+
+def make_mesh(devices: int | None, num_envs: int, batch_size: int):
+    """The training mesh (:func:`mjx_posture.devices.mesh`) or None for one device: envs,
+    replay rows and gradient batches are split, so both sizes must divide."""
+    from mjx_posture import devices as dv
+
+    split = dict(num_envs=num_envs, **{"ddpg.batch_size": batch_size})
+    return dv.mesh(dv.default_count(**split) if devices is None else devices, **split)
+
+
+def carry_shardings(carry_shape, mesh):
+    """Shardings of the training carry: envs, exploration noise and replay rows split
+    over the env axis; networks, optimizer states and counters replicated."""
+    import jax
+    from jax.sharding import NamedSharding, PartitionSpec as P
+
+    rep = NamedSharding(mesh, P())
+    env_axis = NamedSharding(mesh, P(None, "dev"))  # (seed, env, ...)
+    replay_axis = NamedSharding(mesh, P(None, None, "dev"))  # (seed, row, env, ...)
+    sh = jax.tree_util.tree_map(lambda _: rep, carry_shape)
+    sh = sh.replace(env=jax.tree_util.tree_map(lambda _: env_axis, carry_shape.env),
+                    noise=env_axis,
+                    buffer=sh.buffer.replace(data=jax.tree_util.tree_map(
+                        lambda _: replay_axis, carry_shape.buffer.data)))
+    return sh

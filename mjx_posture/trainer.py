@@ -1,0 +1,406 @@
+"""The host side of training: drives the compiled chunks of :mod:`mjx_posture.learner`
+through the stages, writes ``metrics.csv`` and the orbax checkpoints, shows progress,
+resumes a killed run (see :mod:`mjx_posture.train` for the command line)."""
+
+from __future__ import annotations
+
+import csv
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+from mjx_posture.learner import build, carry_shardings, make_mesh
+
+METRIC_FIELDS = ("chunk", "seed", "stage", "env_steps", "episodes", "updates", "wall_s",
+                 "env_steps_per_s", "updates_per_s", "episode_return_mean", "episode_return_max",
+                 "standing_time_mean", "standing_time_max", "critic_loss", "actor_loss", "q_mean",
+                 "active_policy", "best_reward", "best_mean10", "best_median10", "nonfinite", "implausible")
+TIMING_FIELDS = ("wall_s", "env_steps_per_s", "updates_per_s")
+
+
+class Trainer:
+    """Drives the compiled chunks: stages, checkpoints, metrics, progress, resume.
+
+    ``devices``: how many local devices to spread the environments (and the replay
+    buffer, and each gradient batch) over; None picks the most accelerators that divide
+    ``num_envs`` and ``batch_size`` (1 on a CPU). The results equal the one-device
+    run's up to the order of floating-point reductions.
+    """
+
+    def __init__(self, cfg, out: Path, env=None, progress: bool = True, devices: int | None = None):
+        import jax
+        import jax.numpy as jnp
+
+        from mjx_posture import diagnostics, schedule
+
+        self.cfg = cfg
+        self.out = Path(out)
+        self.progress = progress
+        self.mesh = make_mesh(devices, cfg.num_envs, cfg.ddpg.batch_size)
+        self.env, self.agent, init, chunk, reset_best = build(cfg, env, self.mesh)
+        S = cfg.num_seeds
+        keys = jax.vmap(lambda i: jax.random.fold_in(jax.random.PRNGKey(cfg.seed), i))(jnp.arange(S))
+        self._keys = keys
+        self.carry_sharding = None
+        if self.mesh is not None:
+            self.carry_sharding = carry_shardings(jax.eval_shape(jax.vmap(init), keys), self.mesh)
+        self._init = jax.jit(jax.vmap(init), out_shardings=self.carry_sharding)
+        self._chunk = jax.jit(jax.vmap(chunk), donate_argnums=0,
+                              in_shardings=(self.carry_sharding, None) if self.mesh is not None else None,
+                              out_shardings=(self.carry_sharding, None) if self.mesh is not None else None)
+        self._compiled = None
+        self._reset_best = jax.jit(jax.vmap(reset_best))
+        self.specs = [schedule.StageSpec.from_config(s) for s in cfg.stages]
+        self.done_spec = schedule.StageSpec.from_config(cfg.stages[-1], enabled=False)
+        self.stage_idx = [0] * S
+        self.stage_start_episodes = [0] * S
+        self.stage_start_steps = [0] * S
+        self.finished = [False] * S
+        self.chunk_index = 0
+        self.saved_best = {}  # checkpoint name -> per-seed episode index last saved
+        self.stage_end_trees = {}  # checkpoint name -> per-seed numpy trees (or None)
+        self.compile_s = None
+        self.fields = METRIC_FIELDS + diagnostics.fields(cfg.network.num_policies)
+
+    @property
+    def num_devices(self) -> int:
+        return 1 if self.mesh is None else self.mesh.devices.size
+
+    def place(self, carry):
+        """Put a (host-modified) carry back on the devices with its sharding."""
+        import jax
+
+        return carry if self.carry_sharding is None else jax.device_put(carry, self.carry_sharding)
+
+    # ----------------------------------------------------------------- utilities
+    def spec_batch(self):
+        import jax
+        import jax.numpy as jnp
+
+        rows = [self.done_spec if fin else self.specs[i]
+                for i, fin in zip(self.stage_idx, self.finished)]
+        return jax.tree_util.tree_map(lambda *x: jnp.stack(x), *rows)
+
+
+    def _policy_tree(self, best_or_ts, seed=None):
+        import jax
+
+        t = dict(actor=best_or_ts.actor,
+                 normalizer=dict(mean=best_or_ts.norm.mean, var=best_or_ts.norm.var,
+                                 count=best_or_ts.norm.count))
+        t = jax.device_get(t)
+        if seed is not None:
+            t = jax.tree_util.tree_map(lambda x: x[seed], t)
+        return t
+
+    def _meta(self, **kw):
+        from mjx_posture import config as cfgmod
+
+        return dict(kw, num_seeds=self.cfg.num_seeds, run=self.cfg.name,
+                    config=cfgmod.to_dict(self.cfg))
+
+    def _stage_prefix(self, stage_i):
+        return "" if stage_i == 0 else f"{self.cfg.stages[stage_i].name}_"
+
+    # ------------------------------------------------------------------ checkpoints
+    def save_latest(self, carry):
+        from mjx_posture import checkpoint as ck
+        from mjx_posture import learner_state as ls
+
+        host = dict(chunk_index=self.chunk_index, stage_idx=self.stage_idx,
+                    stage_start_episodes=self.stage_start_episodes,
+                    stage_start_steps=self.stage_start_steps, finished=self.finished,
+                    saved_best={k: v for k, v in self.saved_best.items()})
+        ck.save(self.out, "latest", ls.to_named(carry), self._meta(host=host, layout=ls.LAYOUT),
+                step=self.chunk_index)
+
+    def restore_latest(self, template):
+        import jax
+
+        from mjx_posture import checkpoint as ck
+        from mjx_posture import learner_state as ls
+
+        tree, meta = ck.load(self.out, "latest")
+        if meta.get("layout") != ls.LAYOUT:
+            raise ck.CheckpointError(
+                f"{self.out / 'checkpoints' / 'latest'}: learner-state layout "
+                f"{meta.get('layout', 'flat leaf_NNNN (mjx_posture <= stop 8)')}, this version "
+                f"resumes only {ls.LAYOUT!r}; start a new run (its policy checkpoints still "
+                "load for evaluation) or resume with the version that wrote it")
+        try:
+            restored = ls.from_named(tree, template)
+        except ls.LayoutError as e:
+            raise ck.CheckpointError(f"{self.out / 'checkpoints' / 'latest'}: {e}") from None
+        carry = self.place(jax.tree_util.tree_map(jax.numpy.asarray, restored))
+        h = meta["host"]
+        self.chunk_index = h["chunk_index"]
+        self.stage_idx = h["stage_idx"]
+        self.stage_start_episodes = h["stage_start_episodes"]
+        self.stage_start_steps = h["stage_start_steps"]
+        self.finished = h["finished"]
+        self.saved_best = {k: list(v) for k, v in h["saved_best"].items()}
+        for name in ck.available(self.out):
+            if name.startswith("stage_") and name.endswith("_end"):
+                t, m = ck.load(self.out, name)
+                self.stage_end_trees[name] = (t, m)
+        return carry
+
+    def save_bests(self, carry, stats):
+        """Write best_* checkpoints whose episode index moved since the last save."""
+        from mjx_posture import checkpoint as ck
+
+        S = self.cfg.num_seeds
+        groups = {}
+        for s in range(S):
+            st = min(self.stage_idx[s], len(self.cfg.stages) - 1)
+            rule = self.cfg.stages[st].selection
+            names = ("reward", "mean10", "median10") if rule == "stage1" else ("reward",)
+            for n in names:
+                groups.setdefault(self._stage_prefix(st) + f"best_{n}", (st, n))
+        for ck_name, (st, n) in groups.items():
+            episodes = [int(x) for x in np.asarray(stats[f"best_{n}_episode"])]
+            values = [float(x) for x in np.asarray(stats[f"best_{n}"])]
+            prev = self.saved_best.get(ck_name)
+            if prev == episodes or all(np.isneginf(values)):
+                continue
+            tree = self._policy_tree(carry.best[n])
+            ck.save(self.out, ck_name, tree,
+                    self._meta(rule=n, stage=self.cfg.stages[st].name, value=values,
+                               episode=episodes),
+                    step=self.chunk_index)
+            self.saved_best[ck_name] = episodes
+
+    def save_stage_end(self, carry, seed, stage_i):
+        """``stage_<name>_end`` with a slot per seed (seeds finish stages at different times)."""
+        import jax
+
+        from mjx_posture import checkpoint as ck
+
+        name = f"stage_{self.cfg.stages[stage_i].name}_end"
+        tree = self._policy_tree(carry.ts)
+        old = self.stage_end_trees.get(name)
+        S = self.cfg.num_seeds
+        merged, meta = old if old is not None else (tree, dict(seed_done=[False] * S, env_steps=[0] * S))
+        done, env_steps = list(meta["seed_done"]), list(meta["env_steps"])
+        merged = jax.tree_util.tree_map(
+            lambda a, b: np.concatenate([np.asarray(a[:seed]), np.asarray(b[seed:seed + 1]),
+                                         np.asarray(a[seed + 1:])]), merged, tree)
+        done[seed] = True
+        env_steps[seed] = int(np.asarray(carry.iterations)[seed]) * self.cfg.num_envs
+        meta = self._meta(stage=self.cfg.stages[stage_i].name, seed_done=done, env_steps=env_steps)
+        ck.save(self.out, name, merged, meta, step=self.chunk_index)
+        self.stage_end_trees[name] = (merged, meta)
+
+    def load_into(self, carry, seed, name):
+        """Replace seed ``seed``'s actor (and normaliser) with checkpoint ``name``'s."""
+        import jax
+        import jax.numpy as jnp
+
+        from mjx_posture import checkpoint as ck
+
+        tree, _ = ck.load(self.out, name)
+        ts = carry.ts
+        actor = jax.tree_util.tree_map(lambda cur, new: cur.at[seed].set(jnp.asarray(new[seed])),
+                                       ts.actor, tree["actor"])
+        n = tree["normalizer"]
+        norm = ts.norm.replace(mean=ts.norm.mean.at[seed].set(jnp.asarray(n["mean"][seed])),
+                               var=ts.norm.var.at[seed].set(jnp.asarray(n["var"][seed])),
+                               count=ts.norm.count.at[seed].set(jnp.asarray(n["count"][seed])))
+        return carry.replace(ts=ts.replace(actor=actor, norm=norm))
+
+    # ---------------------------------------------------------------------- stages
+    def progress_fraction(self, stats) -> float:
+        """Share of all stage budgets done (0..1), counting each stage of each seed as
+        one unit and, inside a stage, whichever budget (episodes or env steps) is nearer
+        its end - so the progress bar's ETA holds for either kind of budget."""
+        n_st = len(self.cfg.stages)
+        done = 0.0
+        for s in range(self.cfg.num_seeds):
+            if self.finished[s]:
+                done += n_st
+            else:
+                done += self.stage_idx[s] + min(self._stage_fraction(stats, s), 1.0)
+        return done / (n_st * self.cfg.num_seeds)
+
+    def _stage_fraction(self, stats, s: int) -> float:
+        """How far seed ``s`` is through its current stage: the larger of its episode
+        and env-step shares (>= 1 once either budget is spent)."""
+        stage = self.cfg.stages[self.stage_idx[s]]
+        eps = int(np.asarray(stats["total_episodes"])[s]) - self.stage_start_episodes[s]
+        frac = eps / stage.episodes
+        if stage.env_steps:
+            steps = int(np.asarray(stats["iterations"])[s]) * self.cfg.num_envs
+            frac = max(frac, (steps - self.stage_start_steps[s]) / stage.env_steps)
+        return frac
+
+    def advance_stages(self, carry, stats):
+        S = self.cfg.num_seeds
+        reset = np.zeros(S, bool)
+        eps = np.asarray(stats["total_episodes"])
+        steps = np.asarray(stats["iterations"]) * self.cfg.num_envs
+        for s in range(S):
+            if self.finished[s]:
+                continue
+            st = self.stage_idx[s]
+            over = self._stage_fraction(stats, s) >= 1.0
+            if self.cfg.max_env_steps and steps[s] >= self.cfg.max_env_steps:
+                self.save_stage_end(carry, s, st)
+                self.finished[s] = True
+                continue
+            if not over:
+                continue
+            self.save_stage_end(carry, s, st)
+            if st + 1 >= len(self.cfg.stages):
+                self.finished[s] = True
+                continue
+            self.stage_idx[s] = st + 1
+            self.stage_start_episodes[s] = int(eps[s])
+            self.stage_start_steps[s] = int(steps[s])
+            reset[s] = True
+            nxt = self.cfg.stages[st + 1]
+            if nxt.init_from:
+                carry = self.load_into(carry, s, nxt.init_from)
+        if reset.any():
+            import jax
+            import jax.numpy as jnp
+
+            fresh = self._reset_best(carry)
+            mask = jnp.asarray(reset)
+            carry = jax.tree_util.tree_map(
+                lambda a, b: jnp.where(mask.reshape((-1,) + (1,) * (a.ndim - 1)), a, b), fresh, carry)
+        return self.place(carry)
+
+    # ---------------------------------------------------------------------- metrics
+    def metric_rows(self, stats, wall, d_steps, d_updates):
+        from mjx_posture import diagnostics
+
+        rows = []
+        for s in range(self.cfg.num_seeds):
+            g = lambda k: np.asarray(stats[k])[s]  # noqa: E731
+            n_ep = int(g("episodes"))
+            n_up = int(g("updates"))
+            rows.append(dict(
+                chunk=self.chunk_index, seed=s, stage=self.cfg.stages[min(self.stage_idx[s], len(self.cfg.stages) - 1)].name,
+                env_steps=int(g("iterations")) * self.cfg.num_envs, episodes=int(g("total_episodes")),
+                updates=int(g("total_updates")), wall_s=round(wall, 4),
+                env_steps_per_s=round(d_steps / max(wall, 1e-9), 1),
+                updates_per_s=round(d_updates / max(wall, 1e-9), 1),
+                episode_return_mean=float(g("return_sum")) / n_ep if n_ep else "",
+                episode_return_max=float(g("return_max")) if n_ep else "",
+                standing_time_mean=float(g("standing_sum")) / n_ep if n_ep else "",
+                standing_time_max=float(g("standing_max")) if n_ep else "",
+                critic_loss=float(g("critic_loss")) / n_up if n_up else "",
+                actor_loss=float(g("actor_loss")) / n_up if n_up else "",
+                q_mean=float(g("q_mean")) / n_up if n_up else "",
+                active_policy=int(g("active_policy")),
+                best_reward=float(g("best_reward")), best_mean10=float(g("best_mean10")),
+                best_median10=float(g("best_median10")), nonfinite=int(g("nonfinite")),
+                implausible=int(g("implausible")),
+                **diagnostics.columns(g, self.cfg.network.num_policies)))
+        return rows
+
+    # ------------------------------------------------------------------------- run
+    def run(self, resume: bool = False, stop_after_chunks: int | None = None,
+            checkpoint_every: int = 10):
+        """Train until every seed finished its stages (or ``stop_after_chunks``, which
+        stops abruptly as a kill would, for tests)."""
+        import jax
+
+        from mjx_posture import config as cfgmod
+
+        self.out.mkdir(parents=True, exist_ok=True)
+        metrics_path = self.out / "metrics.csv"
+        carry = self._init(self._keys)
+        if resume:
+            carry = self.restore_latest(carry)
+            self._truncate_metrics(metrics_path)
+        else:
+            with metrics_path.open("w", newline="") as f:
+                csv.DictWriter(f, self.fields).writeheader()
+        # On --resume too: --set may change what is left (e.g. a stage's budget), and
+        # config.yaml must say what the run finally was.
+        cfgmod.dump(self.cfg, self.out / "config.yaml")
+        t_lower = time.perf_counter()
+        if self._compiled is None:
+            self._compiled = self._chunk.lower(carry, self.spec_batch()).compile()
+        self.compile_s = time.perf_counter() - t_lower
+        if self.progress:
+            print(f"compiled the training chunk in {self.compile_s:.1f} s", file=sys.stderr)
+        bar = _progress(self.progress)  # after the compile, so that its ETA is the run's
+        chunks_run = 0
+        while not all(self.finished):
+            t0 = time.perf_counter()
+            before = (carry.iterations, carry.ts.updates)
+            d_iters0 = np.asarray(jax.device_get(before[0])).sum()
+            d_upd0 = np.asarray(jax.device_get(before[1])).sum()
+            carry, stats = self._compiled(carry, self.spec_batch())
+            stats = jax.device_get(stats)
+            wall = time.perf_counter() - t0
+            self.chunk_index += 1
+            broken = np.asarray(stats["nonfinite"]) + np.asarray(stats["implausible"])
+            if broken.any():
+                seeds = {int(s): (int(stats["nonfinite"][s]), int(stats["implausible"][s]))
+                         for s in np.nonzero(broken)[0]}
+                print(f"WARNING: chunk {self.chunk_index}: broken physics steps (non-finite, "
+                      f"implausible) per seed index {seeds}; those steps were ended, reset and "
+                      "kept from the learner (metrics.csv: nonfinite, implausible)",
+                      file=sys.stderr, flush=True)
+            d_steps = (np.asarray(stats["iterations"]).sum() - d_iters0) * self.cfg.num_envs
+            d_upd = np.asarray(stats["total_updates"]).sum() - d_upd0
+            rows = self.metric_rows(stats, wall, d_steps, d_upd)
+            with metrics_path.open("a", newline="") as f:
+                w = csv.DictWriter(f, self.fields)
+                for r in rows:
+                    w.writerow(r)
+            self.save_bests(carry, stats)
+            if bar is not None:
+                bar.n = round(100.0 * self.progress_fraction(stats), 2)
+            carry = self.advance_stages(carry, stats)
+            if bar is not None:
+                bar.set_postfix_str(_postfix(rows), refresh=True)
+            chunks_run += 1
+            if stop_after_chunks is not None and chunks_run >= stop_after_chunks:
+                return carry  # as if killed: nothing more is written
+            if self.chunk_index % checkpoint_every == 0 or all(self.finished):
+                self.save_latest(carry)
+        if bar is not None:
+            bar.close()
+        return carry
+
+    def _truncate_metrics(self, path: Path):
+        """Drop rows written after the checkpoint we resume from."""
+        if not path.is_file():
+            return
+        with path.open() as f:
+            rows = list(csv.DictReader(f))
+        keep = [r for r in rows if int(r["chunk"]) <= self.chunk_index]
+        with path.open("w", newline="") as f:
+            w = csv.DictWriter(f, self.fields)
+            w.writeheader()
+            w.writerows(keep)
+
+
+def _progress(enabled):
+    if not enabled:
+        return None
+    from tqdm import tqdm
+
+    # Percent of the stage budgets (episodes or env steps, whichever ends a stage).
+    return tqdm(total=100.0, unit="%", dynamic_ncols=True, smoothing=0.1,
+                bar_format="{l_bar}{bar}| {n:.1f}/100% [{elapsed}<{remaining}{postfix}]")
+
+
+def _postfix(rows):
+    r = rows[0]
+    parts = [f"stage={r['stage']}", f"ep={r['episodes']}"]
+    if r["episode_return_mean"] != "":
+        parts.append(f"R={r['episode_return_mean']:.2f}")
+        parts.append(f"T={r['standing_time_mean']:.2f}s")
+        parts.append(f"Tmax={r['standing_time_max']:.2f}s")
+    if r["active_policy"] >= 0:
+        parts.append(f"policy={r['active_policy']}")
+    parts.append(f"upd/s={r['updates_per_s']:.0f}")
+    parts.append(f"steps/s={r['env_steps_per_s']:.0f}")
+    return " ".join(parts)
