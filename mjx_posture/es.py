@@ -167,7 +167,7 @@ def main(argv=None):
     csv_path = out / "es.csv"
     if args.resume:
         tree, meta = ck.load(out, "latest")
-        state = jax.tree_util.tree_map(jax.numpy.asarray, ls.from_named(tree, state))
+        state = jax.device_put(ls.from_named(tree, state))
         done = int(state.generation)
         rows = list(csv.DictReader(csv_path.open())) if csv_path.is_file() else []
         _write_csv(csv_path, [r for r in rows if int(r["generation"]) <= done])

@@ -51,7 +51,17 @@ class Trainer:
                               in_shardings=(self.carry_sharding, None) if self.mesh is not None else None,
                               out_shardings=(self.carry_sharding, None) if self.mesh is not None else None)
         self._compiled = None
-        self._reset_best = jax.jit(jax.vmap(reset_best))
+        vreset = jax.vmap(reset_best)
+
+        def reset_seeds(carry, mask):
+            """The seeds in ``mask`` start a stage: their best points and window reset."""
+            fresh = vreset(carry)
+            return jax.tree_util.tree_map(
+                lambda a, b: jnp.where(mask.reshape((-1,) + (1,) * (a.ndim - 1)), a, b),
+                fresh, carry)
+
+        # One compiled call (eager per-leaf ops would compile a program per leaf shape).
+        self._reset_seeds = jax.jit(reset_seeds, donate_argnums=0)
         self.specs = [schedule.StageSpec.from_config(s) for s in cfg.stages]
         self.done_spec = schedule.StageSpec.from_config(cfg.stages[-1], enabled=False)
         self.stage_idx = [0] * S
@@ -77,11 +87,10 @@ class Trainer:
     # ----------------------------------------------------------------- utilities
     def spec_batch(self):
         import jax
-        import jax.numpy as jnp
 
         rows = [self.done_spec if fin else self.specs[i]
                 for i, fin in zip(self.stage_idx, self.finished)]
-        return jax.tree_util.tree_map(lambda *x: jnp.stack(x), *rows)
+        return jax.device_put(jax.tree_util.tree_map(lambda *x: np.stack(x), *rows))
 
 
     def _policy_tree(self, best_or_ts, seed=None):
@@ -133,7 +142,7 @@ class Trainer:
             restored = ls.from_named(tree, template)
         except ls.LayoutError as e:
             raise ck.CheckpointError(f"{self.out / 'checkpoints' / 'latest'}: {e}") from None
-        carry = self.place(jax.tree_util.tree_map(jax.numpy.asarray, restored))
+        carry = self.place(jax.device_put(restored))
         h = meta["host"]
         self.chunk_index = h["chunk_index"]
         self.stage_idx = h["stage_idx"]
@@ -196,18 +205,23 @@ class Trainer:
     def load_into(self, carry, seed, name):
         """Replace seed ``seed``'s actor (and normaliser) with checkpoint ``name``'s."""
         import jax
-        import jax.numpy as jnp
 
         from mjx_posture import checkpoint as ck
 
         tree, _ = ck.load(self.out, name)
         ts = carry.ts
-        actor = jax.tree_util.tree_map(lambda cur, new: cur.at[seed].set(jnp.asarray(new[seed])),
-                                       ts.actor, tree["actor"])
+
+        def put_row(cur, new):  # on the host: eager .at[].set would compile per leaf shape
+            cur = np.array(cur)
+            cur[seed] = np.asarray(new)[seed]
+            return cur
+
+        actor, norm = jax.device_get((ts.actor, ts.norm))
+        actor = jax.device_put(jax.tree_util.tree_map(put_row, actor, tree["actor"]))
         n = tree["normalizer"]
-        norm = ts.norm.replace(mean=ts.norm.mean.at[seed].set(jnp.asarray(n["mean"][seed])),
-                               var=ts.norm.var.at[seed].set(jnp.asarray(n["var"][seed])),
-                               count=ts.norm.count.at[seed].set(jnp.asarray(n["count"][seed])))
+        norm = jax.device_put(norm.replace(mean=put_row(norm.mean, n["mean"]),
+                                           var=put_row(norm.var, n["var"]),
+                                           count=put_row(norm.count, n["count"])))
         return carry.replace(ts=ts.replace(actor=actor, norm=norm))
 
     # ---------------------------------------------------------------------- stages
@@ -263,13 +277,7 @@ class Trainer:
             if nxt.init_from:
                 carry = self.load_into(carry, s, nxt.init_from)
         if reset.any():
-            import jax
-            import jax.numpy as jnp
-
-            fresh = self._reset_best(carry)
-            mask = jnp.asarray(reset)
-            carry = jax.tree_util.tree_map(
-                lambda a, b: jnp.where(mask.reshape((-1,) + (1,) * (a.ndim - 1)), a, b), fresh, carry)
+            carry = self._reset_seeds(carry, reset)
         return self.place(carry)
 
     # ---------------------------------------------------------------------- metrics

@@ -98,5 +98,12 @@ def smoke_run(tmp_path_factory):
 
     cfg = C.load(Path(__file__).parent.parent / "configs" / "smoke.yaml", SMOKE_OVERRIDES)
     out = tmp_path_factory.mktemp("smoke_run")
-    Trainer(cfg, out, progress=False, devices=1).run(checkpoint_every=10)
+    trainer = Trainer(cfg, out, progress=False, devices=1)
+    trainer.run(checkpoint_every=10)
+    SMOKE_COMPILED["chunk"] = trainer._compiled
     return out, cfg
+
+
+# The smoke run's compiled training chunk, for tests that run more Trainers of the same
+# config: the same program, which tracing and lowering again would only cost time.
+SMOKE_COMPILED = {}

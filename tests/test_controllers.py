@@ -48,13 +48,27 @@ def test_es_runs_and_resumes(tmp_path):
         es.main(base[:1] + ["5"] + base[2:] + ["--out", str(tmp_path / "odd")])
 
 
-def test_es_scores_a_broken_episode_zero_and_counts_it(env):
-    class Exploding(LinearFeedback):
-        def policy(self, params, norm, obs, details=False):
-            return jnp.full(obs.shape[:-1] + (22,), jnp.nan)  # NaN excitations break the step
+def test_es_scores_a_broken_episode_zero_and_counts_it():
+    """A member whose episode breaks (here: NaN excitations) scores 0, counted as broken;
+    on a toy env, so that nothing heavy compiles."""
+    from mjx_posture.toy_env import PointReach
 
-    opt = es.OpenES(env, Exploding(LinearFeedback.standing_reference(env)), popsize=2,
-                    envs_per_member=1, seconds=0.02)
-    state = opt.init(jax.random.PRNGKey(0))
-    score, broken = opt.fitness(state.theta[None].repeat(2, 0), jax.random.PRNGKey(1))
-    assert np.all(np.asarray(broken)) and np.all(np.asarray(score) == 0.0)
+    class BreakingReach(PointReach):
+        def _step(self, state, action):
+            new = super()._step(state, action)
+            bad = jnp.any(jnp.isnan(action)).astype(jnp.float32)
+            return new.replace(done=jnp.maximum(new.done, bad),
+                               info=dict(new.info, nonfinite=new.info["nonfinite"] + bad))
+
+    class Constant:
+        def init(self):
+            return {"u": jnp.full((2,), 0.5)}
+
+        def policy(self, params, norm, obs, details=False):
+            return jnp.broadcast_to(params["u"], obs.shape[:-1] + (2,))
+
+    opt = es.OpenES(BreakingReach(auto_reset=False), Constant(), popsize=2, envs_per_member=3, seconds=0.5)
+    thetas = jnp.array([[jnp.nan, 0.5], [0.5, 0.5]])
+    score, broken = opt.fitness(thetas, jax.random.PRNGKey(1))
+    assert np.all(np.asarray(broken[0])) and np.all(np.asarray(score[0]) == 0.0)
+    assert not np.any(np.asarray(broken[1])) and np.all(np.asarray(score[1]) > 0.0)

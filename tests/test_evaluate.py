@@ -157,8 +157,10 @@ def test_evaluate_and_render_cli(smoke_run, tmp_path):
 
     run, _ = smoke_run
     out = tmp_path / "eval"
-    assert evaluate.main(["--run", str(run), "--protocol", "all", "--horizon", "2",
-                          "--per-condition", "1", "--seeds", "10638", "--episode-seconds", "2",
+    # Horizon 5 s and a 3 s episode: the same compiled functions as the fixtures above
+    # (loaded from the compilation cache instead of compiled again).
+    assert evaluate.main(["--run", str(run), "--protocol", "all", "--horizon", "5",
+                          "--per-condition", "1", "--seeds", "10638", "--episode-seconds", "3",
                           "--out", str(out)]) == 0
     res = json.loads((out / "results.json").read_text())
     agent = next(iter(res))

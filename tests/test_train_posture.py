@@ -6,6 +6,7 @@ import csv
 
 import pytest
 
+from conftest import SMOKE_COMPILED
 from mjx_posture import checkpoint as ck
 from mjx_posture.env import REWARD_TERMS
 from mjx_posture.train import TIMING_FIELDS, Trainer
@@ -46,10 +47,14 @@ def test_resume_after_kill_reproduces_metrics(smoke_run, tmp_path):
     out, cfg = smoke_run
     # Killed after chunk 4 with the last checkpoint at chunk 3: the resumed run drops the
     # fourth row, redoes it and goes on; its first 8 rows are the uninterrupted run's.
-    Trainer(cfg, tmp_path, progress=False, devices=1).run(checkpoint_every=3, stop_after_chunks=4)
+    def trainer():
+        t = Trainer(cfg, tmp_path, progress=False, devices=1)
+        t._compiled = SMOKE_COMPILED["chunk"]  # the fixture's program, not traced again
+        return t
+
+    trainer().run(checkpoint_every=3, stop_after_chunks=4)
     assert len(_rows(tmp_path)) == 4
-    Trainer(cfg, tmp_path, progress=False, devices=1).run(resume=True, checkpoint_every=100,
-                                                          stop_after_chunks=5)
+    trainer().run(resume=True, checkpoint_every=100, stop_after_chunks=5)
     full = _rows(out)
     assert len(full) > 8 and _rows(tmp_path) == full[:8]
 
