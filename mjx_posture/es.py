@@ -166,8 +166,11 @@ def main(argv=None):
     state = es.init(jax.random.PRNGKey(args.seed))
     csv_path = out / "es.csv"
     if args.resume:
-        tree, meta = ck.load(out, "latest")
-        state = jax.device_put(ls.from_named(tree, state))
+        try:
+            tree, meta = ck.load(out, "latest")
+            state = jax.device_put(ls.from_named(tree, state))
+        except (ck.CheckpointError, ls.LayoutError) as e:
+            raise SystemExit(f"--resume: {e}") from None
         done = int(state.generation)
         rows = list(csv.DictReader(csv_path.open())) if csv_path.is_file() else []
         _write_csv(csv_path, [r for r in rows if int(r["generation"]) <= done])

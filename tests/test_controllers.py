@@ -44,6 +44,8 @@ def test_es_runs_and_resumes(tmp_path):
     rows = list(csv.DictReader((out / "es.csv").open()))
     assert [int(r["generation"]) for r in rows] == [1, 2, 3]
     assert not np.array_equal(np.load(out / "controller.npz")["W"], first["W"])  # it moved
+    with pytest.raises(SystemExit, match="--resume: no checkpoint 'latest'"):
+        es.main(base + ["--generations", "1", "--resume", "--out", str(tmp_path / "none")])
     with pytest.raises(SystemExit, match="popsize must be even"):
         es.main(base[:1] + ["5"] + base[2:] + ["--out", str(tmp_path / "odd")])
 
