@@ -41,7 +41,6 @@ Truncation: the time limit.
 
 from __future__ import annotations
 
-import dataclasses
 from typing import Any, Callable
 
 import jax
@@ -286,8 +285,8 @@ class PostureEnv:
     def reward(self, activation, pelvis_height, grf_vertical):
         """Paper eqs. (1)-(4). ``grf_vertical`` (2,) is (right, left) in N.
 
-        Returns (reward, penalty terms, R_GRF): the terms are eq. (2)'s weighted
-        penalties by name (:data:`REWARD_TERMS`); Penalty is their sum and
+        Returns (reward, penalty terms, Penalty, R_GRF): the terms are eq. (2)'s
+        weighted penalties by name (:data:`REWARD_TERMS`); Penalty is their sum and
         Reward = grf_bonus R_GRF - Penalty / normaliser.
         """
         r = self.config.reward
@@ -299,7 +298,7 @@ class PostureEnv:
                      foot_right=r.w_foot * (1.0 - w[0] / r.foot_share) ** 2,
                      contact=r.w_contact * (1.0 - both))
         penalty = sum(terms[k] for k in REWARD_TERMS)
-        return r.grf_bonus * both - penalty / r.normaliser, terms, both
+        return r.grf_bonus * both - penalty / r.normaliser, terms, penalty, both
 
     def _step(self, state: EnvState, action: jax.Array) -> EnvState:
         """One control step (``control_dt``) with excitations ``action`` (22,) in [0, 1]."""
@@ -328,8 +327,7 @@ class PostureEnv:
         obs = clean + sc.obs_sigma * jax.random.normal(k_obs, clean.shape)
         height = d.qpos[self.info.pelvis_ty_qpos]
         grf_v = grf[:, 2]
-        reward, terms, both = self.reward(ms.activation, height, grf_v)
-        penalty = sum(terms[k] for k in REWARD_TERMS)
+        reward, terms, penalty, both = self.reward(ms.activation, height, grf_v)
         steps = state.info["steps"] + 1
         roll = self.pelvis_roll(d_kin)
         nonfinite, implausible = self.broken(d, ms, obs)

@@ -56,7 +56,7 @@ def test_reward_equals_paper_equations(env):
         m = rng.uniform(0, 1, 22)
         H = rng.uniform(0.5, 1.0)
         grf = rng.uniform(0, 1.2 * mg, 2) * (rng.uniform() > 0.2)
-        r, terms, both = env.reward(jnp.asarray(m), jnp.asarray(H), jnp.asarray(grf))
+        r, terms, pen, both = env.reward(jnp.asarray(m), jnp.asarray(H), jnp.asarray(grf))
         WR, WL = grf / mg
         R_grf = float(grf[0] > 1.0 and grf[1] > 1.0)
         expect = dict(activation=np.sum(m ** 2), height=16 * (H - 0.94) ** 2,
@@ -64,6 +64,7 @@ def test_reward_equals_paper_equations(env):
                       contact=128 * (1 - R_grf))
         penalty = sum(expect.values())
         assert float(r) == pytest.approx(2 * R_grf - penalty / 273, rel=1e-5, abs=1e-5)
+        assert float(pen) == pytest.approx(penalty, rel=1e-5, abs=1e-5)
         assert list(terms) == list(REWARD_TERMS)
         for k, v in expect.items():
             assert float(terms[k]) == pytest.approx(v, rel=1e-5, abs=1e-5), k
