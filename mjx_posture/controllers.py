@@ -2,57 +2,84 @@
 
 :class:`LinearFeedback` maps posture errors to excitations,
 
-    u = sigmoid(W f + b),   f = (joint angles - standing, 0.1 x joint velocities,
-                                 pelvis position and Euler angles - standing),
+    u = sigmoid(W f + b),   f = (A obs - A obs_standing) / scale,
 
-read from the same observation the agents see (so perception noise reaches it too):
-21 joint angles and 21 joint velocities (the 7 observed joints x 3), the pelvis's 3
-positions and 3 Euler angles: 48 features, 22 x 48 + 22 = 1,078 parameters. Its
-parameters are tuned by :mod:`mjx_posture.es`.
+where ``A`` picks 25 features out of the observation the agents see (so perception
+noise reaches it too), each scaled by a typical error so that a gain of 1 is a sizeable
+one for every feature:
+
+* the 11 joint angles the model has (pelvis tilt, list, rotation; hip flexion and
+  adduction, knee and ankle of both legs), per 0.1 rad;
+* their 11 angular velocities, per 1 rad/s;
+* the pelvis height, per 5 cm;
+* the pelvis's horizontal position over the feet (forward and lateral, relative to the
+  midpoint of the two calcaneus origins), per 5 cm: the balance error.
+
+22 x 25 + 22 = 572 parameters, tuned by :mod:`mjx_posture.es`. The zero-padded slots of
+the observation (locked hip rotation, the knees' and ankles' unused coordinates) carry
+nothing and are left out, and so is the pelvis's absolute position on the ground.
 
 Controllers follow the agent interface that :class:`mjx_posture.evaluate.Evaluator`
 uses, ``policy(params, norm, obs) -> excitations in [0, 1]`` (``norm`` is ignored), and
 :meth:`LinearFeedback.rollout_fn` gives the ``policy_fn(params, obs, key)`` form of
-:func:`mjx_posture.rollout`.
+:func:`mjx_posture.rollout`. :func:`save` / :func:`load` keep one in an ``.npz``.
 """
 
 from __future__ import annotations
+
+import os
+from pathlib import Path
 
 import jax
 import jax.numpy as jnp
 import numpy as np
 
-from mjx_posture.env import ACTION_SIZE, OBS_GROUPS
+from mjx_posture.env import ACTION_SIZE, OBS_GROUPS, OBS_SIZE
+from mjx_posture.model import OBS_BODIES, OBS_JOINTS
 
-PELVIS = 1  # index of the pelvis in the observed bodies (ground first)
-VELOCITY_SCALE = 0.1
+HIGHEST = jax.lax.Precision.HIGHEST
+ANGLE_SCALE = 0.1  # rad
+VELOCITY_SCALE = 1.0  # rad/s
+POSITION_SCALE = 0.05  # m
 
 
-def feature_index() -> np.ndarray:
-    """Observation indices of the 48 features, in the order of ``f`` above."""
-    g = OBS_GROUPS
-    return np.concatenate([
-        np.arange(g["joint_pos"].start, g["joint_pos"].stop),
-        np.arange(g["joint_vel"].start, g["joint_vel"].stop),
-        np.arange(g["body_pos"].start + 3 * PELVIS, g["body_pos"].start + 3 * PELVIS + 3),
-        np.arange(g["body_rot"].start + 3 * PELVIS, g["body_rot"].start + 3 * PELVIS + 3),
-    ])
+def features() -> tuple[np.ndarray, np.ndarray, tuple[str, ...]]:
+    """(A (169, F), scale (F,), names): the feature map ``f = A obs / scale``."""
+    cols, scale, names = [], [], []
+
+    def add(weights: dict, s: float, name: str):
+        col = np.zeros(OBS_SIZE, np.float32)
+        for i, w in weights.items():
+            col[i] = w
+        cols.append(col)
+        scale.append(s)
+        names.append(name)
+
+    slots = [(3 * j + k, c) for j, (_, coords) in enumerate(OBS_JOINTS) for k, c in enumerate(coords) if c]
+    for group, s, kind in (("joint_pos", ANGLE_SCALE, "angle"), ("joint_vel", VELOCITY_SCALE, "velocity")):
+        for slot, coord in slots:
+            add({OBS_GROUPS[group].start + slot: 1.0}, s, f"{kind}:{coord}")
+
+    def pos(body, axis):  # body_pos entry of a body's origin, OpenSim axes X fwd, Y up, Z right
+        return OBS_GROUPS["body_pos"].start + 3 * OBS_BODIES.index(body) + axis
+
+    add({pos("pelvis", 1): 1.0}, POSITION_SCALE, "pelvis_height")
+    for axis, name in ((0, "pelvis_over_feet_forward"), (2, "pelvis_over_feet_lateral")):
+        add({pos("pelvis", axis): 1.0, pos("calcn_r", axis): -0.5, pos("calcn_l", axis): -0.5},
+            POSITION_SCALE, name)
+    return np.stack(cols, axis=1), np.asarray(scale, np.float32), tuple(names)
 
 
 class LinearFeedback:
-    """``u = sigmoid(W (x - x_ref) * scale + b)`` on the observation features."""
+    """``u = sigmoid(W f + b)`` with ``f`` the scaled posture errors of :func:`features`."""
 
     def __init__(self, reference_obs):
         """``reference_obs`` (169,): the standing observation the errors are taken from
         (:meth:`standing_reference` gives the env's default start)."""
-        self.index = feature_index()
-        self.reference = jnp.asarray(np.asarray(reference_obs)[self.index], jnp.float32)
-        n_pos = OBS_GROUPS["joint_pos"].stop - OBS_GROUPS["joint_pos"].start
-        n_vel = OBS_GROUPS["joint_vel"].stop - OBS_GROUPS["joint_vel"].start
-        scale = np.ones(len(self.index), np.float32)
-        scale[n_pos:n_pos + n_vel] = VELOCITY_SCALE
-        self.scale = jnp.asarray(scale)
-        self.num_features = len(self.index)
+        A, scale, self.names = features()
+        self.reference_obs = np.asarray(reference_obs, np.float32)
+        self.A = jnp.asarray(A / scale)
+        self.num_features = len(self.names)
 
     @staticmethod
     def standing_reference(env) -> np.ndarray:
@@ -68,11 +95,38 @@ class LinearFeedback:
                                jnp.float32))
 
     def features(self, obs):
-        return (obs[..., self.index] - self.reference) * self.scale
+        # The difference first, in full precision: the pelvis height and the positions
+        # over the feet are small differences of large coordinates.
+        return jnp.dot(obs - self.reference_obs, self.A, precision=HIGHEST)
 
     def policy(self, params, norm, obs, details: bool = False):
-        u = jax.nn.sigmoid(self.features(obs) @ params["W"].T + params["b"])
+        u = jax.nn.sigmoid(jnp.dot(self.features(obs), params["W"].T, precision=HIGHEST) + params["b"])
         return (u, {}) if details else u
 
     def rollout_fn(self):
         return lambda params, obs, key: self.policy(params, None, obs)
+
+
+def save(path: Path, ctrl: LinearFeedback, params, **meta) -> Path:
+    """Write a controller atomically: its parameters, reference observation, feature
+    names and ``meta`` (for example the ES generation)."""
+    path = Path(path)
+    tmp = path.with_name(f".{path.stem}.tmp.npz")
+    np.savez(tmp, W=np.asarray(params["W"]), b=np.asarray(params["b"]),
+             reference_obs=ctrl.reference_obs, names=np.array(ctrl.names), **meta)
+    os.replace(tmp, path)
+    return path
+
+
+def load(path: Path) -> tuple[LinearFeedback, dict, dict]:
+    """(controller, params, meta) from :func:`save`'s file; refuses another feature set."""
+    with np.load(Path(path)) as z:
+        data = {k: z[k] for k in z.files}
+    if "reference_obs" not in data or "names" not in data:
+        raise ValueError(f"{path}: not a LinearFeedback controller file (no reference_obs/names)")
+    ctrl = LinearFeedback(data.pop("reference_obs"))
+    names = tuple(str(n) for n in data.pop("names"))
+    if names != ctrl.names:
+        raise ValueError(f"{path}: its features {names} are not this version's {ctrl.names}")
+    params = dict(W=jnp.asarray(data.pop("W")), b=jnp.asarray(data.pop("b")))
+    return ctrl, params, data

@@ -1,18 +1,25 @@
 """Evolution strategies for controller parameters: ``python -m mjx_posture.es``.
 
     python -m mjx_posture.es [--popsize 48] [--envs-per-member 4] [--seconds 2.5]
-                             [--generations 60] [--out runs/es] [--resume]
+                             [--seconds-start S] [--generations 60] [--drop 0 0.04]
+                             [--out runs/es] [--resume]
 
 OpenAI-ES (Salimans et al. 2017): antithetic Gaussian perturbations of the flat
 parameter vector, centred-rank fitness shaping, Adam on the estimated gradient. One
 generation is one compiled call: ``popsize x envs_per_member`` envs (drops sampled from
-``--drop``) run ``--seconds`` with the controller of their member, and a member's
-fitness is the mean standing time of its envs (ties broken by the paper's reward, worth
-at most 2 ms). An episode that ends in a broken state (non-finite or implausible) scores
-0 and is counted, never standing time.
+``--drop``) run with the controller of their member, and a member's fitness is the mean
+standing time of its envs (ties broken by the paper's reward, worth at most 2 ms). The
+mean itself runs as one more member (``centre_fitness``). An episode that ends in a
+broken state (non-finite or implausible) scores 0 and is counted, never standing time.
 
-Outputs in ``--out``: ``es.csv`` (one row per generation), ``controller.npz`` (the
-mean parameters and the reference observation, rewritten atomically every generation)
+Episodes run to their first fall (:func:`mjx_posture.episodes.until_fallen`), so a
+generation costs what its longest-standing env needs. With ``--seconds-start`` the
+horizon starts short and doubles, on the device, each time the population's mean
+stands ``GROW_AT`` of it, up to ``--seconds``.
+
+Outputs in ``--out``: ``es.json`` (the arguments), ``es.csv`` (one row per generation),
+``controller.npz`` (the mean controller, :func:`mjx_posture.controllers.save`, rewritten
+atomically every generation; ``python -m mjx_posture.evaluate --run OUT`` evaluates it)
 and ``checkpoints/latest`` (the whole ES state by name, for ``--resume``).
 """
 
@@ -20,18 +27,19 @@ from __future__ import annotations
 
 import argparse
 import csv
+import json
 import os
 import sys
 import time
 from pathlib import Path
 from typing import Any
 
-import numpy as np
 from flax import struct
 
 TIE_BREAK = 1e-3  # s of fitness per unit of mean reward per step
-CSV_FIELDS = ("generation", "fitness_mean", "fitness_max", "fitness_min", "broken",
-              "theta_norm", "wall_s", "env_steps_per_s")
+GROW_AT = 0.75  # fraction of the episode the population's mean must stand to double it
+CSV_FIELDS = ("generation", "horizon_s", "fitness_mean", "fitness_max", "fitness_min",
+              "centre_fitness", "broken", "theta_norm", "env_steps", "wall_s", "env_steps_per_s")
 
 
 @struct.dataclass
@@ -40,17 +48,20 @@ class ESState:
     opt: Any  # Adam state
     key: Any
     generation: Any
+    horizon_steps: Any  # () episode length of the next generation, <= OpenES.steps
 
 
 class OpenES:
     """OpenAI-ES over a controller's parameters on one env configuration."""
 
     def __init__(self, env, controller, popsize: int = 48, envs_per_member: int = 4,
-                 seconds: float = 2.5, sigma: float = 0.05, lr: float = 0.02):
+                 seconds: float = 2.5, sigma: float = 0.1, lr: float = 0.05, chunk: int = 25):
         import jax
         import jax.numpy as jnp
         import optax
         from jax.flatten_util import ravel_pytree
+
+        from mjx_posture import episodes
 
         if popsize < 2 or popsize % 2:
             raise ValueError(f"popsize must be even and >= 2 (antithetic pairs), got {popsize}")
@@ -65,61 +76,69 @@ class OpenES:
         self.dim = flat.shape[0]
         self.tx = optax.adam(lr)
         P, E = popsize, envs_per_member
-        step = jax.vmap(env.step)
         reset = jax.vmap(env.reset)
-        act = jax.vmap(lambda p, o: controller.policy(p, None, o))  # over members
 
-        def fitness(thetas, key):
-            """(score (P, E), broken (P, E)) of every member's envs: the standing time
-            (s), plus TIE_BREAK x the mean reward per step; 0 for a broken episode."""
+        def fitness(thetas, key, max_steps=steps):
+            """(score (M, E), broken (M, E), control steps run) of the envs of M members:
+            the standing time (s), plus TIE_BREAK x the mean reward per step; 0 for a
+            broken episode."""
+            M = thetas.shape[0]
             params = jax.vmap(self.unravel)(thetas)
-            s = reset(jax.random.split(key, P * E))
-            zero = jnp.zeros(P * E)
+            members = jax.vmap(lambda p, o: controller.policy(p, None, o))
 
-            def body(c, _):
-                s, done, standing, ret, broken = c
-                u = act(params, s.obs.reshape(P, E, -1)).reshape(P * E, -1)
-                s = step(s, u)
-                newly = (s.done > 0.5) & ~done
-                bad = (s.info["nonfinite"] + s.info["implausible"]) > 0
-                standing = jnp.where(newly, s.metrics["standing_time"], standing)
-                ret = jnp.where(done, ret, s.metrics["episode_return"])
-                broken = jnp.where(newly, bad, broken)
-                return (s, done | newly, standing, ret, broken), None
+            def act(obs):
+                return members(params, obs.reshape(M, E, -1)).reshape(M * E, -1)
 
-            init = (s, zero > 0, zero, zero, zero > 0)
-            (s, done, standing, ret, broken), _ = jax.lax.scan(body, init, None, length=self.steps)
-            standing = jnp.where(done, standing, self.steps * env.dt)
+            out = episodes.until_fallen(env, act, reset(jax.random.split(key, M * E)), max_steps,
+                                        chunk=chunk)
             # Ties (every env of two members standing to the horizon) are broken by the
             # paper's reward per step (in [-1, 2]): worth at most 2 ms of standing.
-            score = standing + TIE_BREAK * ret / (standing / env.dt)
-            score = jnp.where(broken, 0.0, score)
-            return score.reshape(P, E), broken.reshape(P, E)
+            per_step = out.episode_return / jnp.maximum(out.standing / env.dt, 1.0)
+            score = jnp.where(out.broken, 0.0, out.standing + TIE_BREAK * per_step)
+            return score.reshape(M, E), out.broken.reshape(M, E), out.steps
 
         def generation(state):
             key, k_eps, k_env = jax.random.split(state.key, 3)
             eps = jax.random.normal(k_eps, (P // 2, self.dim))
             eps = jnp.concatenate([eps, -eps])
-            standing, broken = fitness(state.theta + sigma * eps, k_env)
-            f = jnp.mean(standing, axis=1)
+            # The mean itself runs as one more member: its score is what --out ships.
+            thetas = jnp.concatenate([state.theta[None], state.theta + sigma * eps])
+            score, broken, ran = fitness(thetas, k_env, state.horizon_steps)
+            f = jnp.mean(score[1:], axis=1)
             ranks = jnp.argsort(jnp.argsort(f)).astype(jnp.float32) / (P - 1) - 0.5
             grad = -(ranks @ eps) / (P * sigma)  # of -fitness: optax minimises
             upd, opt = self.tx.update(grad, state.opt, state.theta)
             theta = state.theta + upd
             stats = dict(fitness_mean=jnp.mean(f), fitness_max=jnp.max(f),
-                         fitness_min=jnp.min(f), broken=jnp.sum(broken.astype(jnp.int32)),
-                         theta_norm=jnp.linalg.norm(theta))
-            return ESState(theta, opt, key, state.generation + 1), stats
+                         fitness_min=jnp.min(f), centre_fitness=jnp.mean(score[0]),
+                         broken=jnp.sum(broken.astype(jnp.int32)),
+                         theta_norm=jnp.linalg.norm(theta), env_steps=ran * (P + 1) * E,
+                         horizon_s=state.horizon_steps.astype(jnp.float32) * env.dt)
+            # A growing horizon: once the population's mean stands GROW_AT of the episode,
+            # the episode doubles (up to the full --seconds).
+            grow = jnp.mean(f) >= GROW_AT * state.horizon_steps * env.dt
+            horizon = jnp.where(grow, jnp.minimum(2 * state.horizon_steps, self.steps),
+                                state.horizon_steps)
+            return state.replace(theta=theta, opt=opt, key=key, generation=state.generation + 1,
+                                 horizon_steps=horizon), stats
 
         self.fitness = jax.jit(fitness)
         self.generation = jax.jit(generation, donate_argnums=0)
 
-    def init(self, key, params=None):
+    def init(self, key, params=None, horizon: float | None = None):
+        """The search's start; ``horizon`` (s, default the full ``seconds``) is the
+        first episode length of a growing-horizon run."""
         import jax.numpy as jnp
         from jax.flatten_util import ravel_pytree
 
         theta = ravel_pytree(params if params is not None else self.controller.init())[0]
-        return ESState(theta, self.tx.init(theta), key, jnp.zeros((), jnp.int32))
+        steps = self.steps if horizon is None else self.horizon_steps(horizon)
+        return ESState(theta, self.tx.init(theta), key, jnp.zeros((), jnp.int32),
+                       jnp.asarray(steps, jnp.int32))
+
+    def horizon_steps(self, seconds: float) -> int:
+        """Control steps of an episode of ``seconds``, within [1, the full horizon]."""
+        return int(min(max(round(seconds / self.env.dt), 1), self.steps))
 
     def params(self, state):
         return self.unravel(state.theta)
@@ -130,16 +149,22 @@ def parse_args(argv=None):
                                  formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--popsize", type=int, default=48, help="members per generation (even)")
     ap.add_argument("--envs-per-member", type=int, default=4)
-    ap.add_argument("--seconds", type=float, default=2.5, help="episode length per evaluation")
+    ap.add_argument("--seconds", type=float, default=2.5, help="full episode length (s)")
+    ap.add_argument("--seconds-start", type=float, default=None,
+                    help="first episode length (s); it doubles each time the population's mean "
+                         f"stands {GROW_AT:g} of it, up to --seconds (default: --seconds from the start)")
     ap.add_argument("--generations", type=int, default=60)
-    ap.add_argument("--sigma", type=float, default=0.05, help="perturbation scale")
-    ap.add_argument("--lr", type=float, default=0.02, help="Adam step size")
+    ap.add_argument("--sigma", type=float, default=0.1, help="perturbation scale")
+    ap.add_argument("--lr", type=float, default=0.05, help="Adam step size")
     ap.add_argument("--drop", type=float, nargs=2, default=[0.0, 0.04], metavar=("LO", "HI"),
                     help="drop heights (m), uniform (default 0 0.04, the training range)")
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--out", type=Path, default=Path("runs/es"))
     ap.add_argument("--resume", action="store_true", help="continue from checkpoints/latest")
     ap.add_argument("--checkpoint-every", type=int, default=5, metavar="GENERATIONS")
+    ap.add_argument("--budget-s", type=float, default=None, metavar="SECONDS",
+                    help="stop (checkpointed, resumable) after the generation that passes this "
+                         "wall time; for time-limited machines")
     return ap.parse_args(argv)
 
 
@@ -149,6 +174,7 @@ def main(argv=None):
 
     from mjx_posture import checkpoint as ck
     from mjx_posture import learner_state as ls
+    from mjx_posture import controllers
     from mjx_posture.controllers import LinearFeedback
     from mjx_posture.env import make_env
 
@@ -163,7 +189,7 @@ def main(argv=None):
         raise SystemExit(f"error: {e}") from None
     out = args.out
     out.mkdir(parents=True, exist_ok=True)
-    state = es.init(jax.random.PRNGKey(args.seed))
+    state = es.init(jax.random.PRNGKey(args.seed), horizon=args.seconds_start)
     csv_path = out / "es.csv"
     if args.resume:
         try:
@@ -178,28 +204,36 @@ def main(argv=None):
         if (out / "checkpoints").is_dir() and any((out / "checkpoints").iterdir()):
             raise SystemExit(f"{out} already holds an ES run; use --resume or another --out")
         _write_csv(csv_path, [])
-    n_env_steps = args.popsize * args.envs_per_member * es.steps
+    (out / "es.json").write_text(json.dumps({k: str(v) if isinstance(v, Path) else v
+                                             for k, v in vars(args).items()}, indent=1))
     print(f"OpenES: {es.dim} parameters, {args.popsize} members x {args.envs_per_member} envs, "
-          f"{es.steps} steps", file=sys.stderr)
+          f"episodes up to {es.steps} steps", file=sys.stderr)
+    started = time.perf_counter()
     while int(state.generation) < args.generations:
         t0 = time.perf_counter()
         state, stats = es.generation(state)
         stats = jax.device_get(stats)
         wall = time.perf_counter() - t0
         g = int(state.generation)
-        row = dict(generation=g, wall_s=round(wall, 3), env_steps_per_s=round(n_env_steps / wall, 1),
-                   **{k: float(v) for k, v in stats.items()})
-        row["broken"] = int(stats["broken"])
+        row = dict(generation=g, wall_s=round(wall, 3), **{k: float(v) for k, v in stats.items()})
+        row["broken"], row["env_steps"] = int(stats["broken"]), int(stats["env_steps"])
+        row["env_steps_per_s"] = round(row["env_steps"] / wall, 1)
         with csv_path.open("a", newline="") as f:
             csv.DictWriter(f, CSV_FIELDS).writerow(row)
-        print(f"gen {g}: fitness mean {row['fitness_mean']:.3f} s, max {row['fitness_max']:.3f} s, "
+        print(f"gen {g}: horizon {row['horizon_s']:.2f} s, fitness mean {row['fitness_mean']:.3f} s, "
+              f"max {row['fitness_max']:.3f} s, centre {row['centre_fitness']:.3f} s, "
               f"broken {row['broken']}, {wall:.1f} s", file=sys.stderr, flush=True)
         if row["broken"]:
             print(f"WARNING: generation {g}: {row['broken']} episodes ended in a broken state "
                   "(scored 0, counted in es.csv)", file=sys.stderr)
-        _save_controller(out / "controller.npz", es.params(state), ctrl, g)
-        if g % args.checkpoint_every == 0 or g == args.generations:
+        controllers.save(out / "controller.npz", ctrl, es.params(state), generation=g)
+        out_of_time = args.budget_s is not None and time.perf_counter() - started >= args.budget_s
+        if g % args.checkpoint_every == 0 or g == args.generations or out_of_time:
             ck.save(out, "latest", ls.to_named(state), dict(generation=g), step=g)
+        if out_of_time:
+            print(f"--budget-s {args.budget_s:g} reached after generation {g}; "
+                  "continue with --resume", file=sys.stderr)
+            break
     return 0
 
 
@@ -209,14 +243,6 @@ def _write_csv(path: Path, rows):
         w = csv.DictWriter(f, CSV_FIELDS)
         w.writeheader()
         w.writerows(rows)
-    os.replace(tmp, path)
-
-
-def _save_controller(path: Path, params, ctrl, generation: int):
-    """The mean controller, written atomically: W, b, the feature reference."""
-    tmp = path.with_name(f".{path.stem}.tmp.npz")
-    np.savez(tmp, W=np.asarray(params["W"]), b=np.asarray(params["b"]),
-             reference=np.asarray(ctrl.reference), index=ctrl.index, generation=generation)
     os.replace(tmp, path)
 
 

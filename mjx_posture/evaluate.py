@@ -4,6 +4,10 @@
         [--protocol all|drop|noise|incline|oblique] [--horizon 600] --out DIR
     python -m mjx_posture.evaluate --compare runs/A runs/B[:CHECKPOINT] ... --out DIR
 
+A run is a training run (``mjx_posture.train``), an ES run (``mjx_posture.es``: its
+``controller.npz``) or a Brax PPO run (``mjx_posture.ppo``: its deterministic policy);
+``--checkpoint`` applies to training runs only.
+
 Standing duration: seconds until the episode first ends by a fall (pelvis below 0.6 m,
 or rolled beyond the env's ``termination_roll_deg``; exact to the 0.01 s control step),
 or the horizon if it never does. A test that ends in a non-finite or physically
@@ -120,49 +124,21 @@ class Evaluator:
     def __init__(self, env, agent, horizon: float, block: int | None = None, chunk: int = 100,
                  devices: int = 1):
         import jax
-        import jax.numpy as jnp
-
-        from mjx_posture.env import Scenario
 
         from mjx_posture import devices as dv
+        from mjx_posture import episodes
+        from mjx_posture.env import Scenario
 
         block = block or default_block()
         mesh = dv.mesh(devices, **{"--block": block})
         self.env, self.agent, self.horizon, self.block = env, agent, horizon, block
         max_steps = int(round(horizon / env.dt))
-        step = jax.vmap(env.step)
         reset_with = jax.vmap(env.reset_with)
 
         def run(actor, norm, sc: Scenario, keys, valid):
-            state = reset_with(keys, sc)
             act = jax.vmap(lambda o: agent.policy(actor, norm, o))
-
-            def chunk_fn(carry):
-                def one(c, _):
-                    s, done, standing, why = c
-                    new = step(s, act(s.obs))
-                    # Fallen envs are frozen where they fell (nothing after a fall is
-                    # physical: only the feet have contacts).
-                    s = jax.tree_util.tree_map(
-                        lambda a, b: jnp.where(done.reshape((-1,) + (1,) * (a.ndim - 1)), a, b), s, new)
-                    newly = (new.done > 0.5) & ~done
-                    standing = jnp.where(newly, new.metrics["standing_time"], standing)
-                    # How it ended: 1 non-finite, 2 implausible (both broken, never standing).
-                    code = jnp.where(new.info["nonfinite"] > 0, 1,
-                                     jnp.where(new.info["implausible"] > 0, 2, 0))
-                    why = jnp.where(newly, code, why)
-                    return (s, done | newly, standing, why), None
-
-                (s, done, standing, why), _ = jax.lax.scan(one, carry[:4], None, length=chunk)
-                return s, done, standing, why, carry[4] + chunk
-
-            def cond(carry):
-                return (~jnp.all(carry[1] | ~valid)) & (carry[4] < max_steps)
-
-            n = keys.shape[0]
-            init = (state, ~valid, jnp.zeros(n), jnp.zeros(n, jnp.int32), jnp.zeros((), jnp.int32))
-            s, done, standing, why, steps = jax.lax.while_loop(cond, chunk_fn, init)
-            return jnp.where(done, standing, horizon), why, steps
+            out = episodes.until_fallen(env, act, reset_with(keys, sc), max_steps, valid, chunk)
+            return out.standing, out.code, out.steps
 
         if mesh is None:
             self._run = jax.jit(run)
@@ -220,10 +196,12 @@ def record_episode(env, agent, actor, norm, scenario, key, steps: int):
             a, det = agent.policy(actor, norm, s.obs, details=True)
             s = env.step(s, a)
             rec = dict(qpos=s.data.qpos, activation=s.muscle.activation, excitation=a,
-                       weights=det["weights"], grf=jnp.stack([s.metrics["grf_right"], s.metrics["grf_left"]]),
+                       grf=jnp.stack([s.metrics["grf_right"], s.metrics["grf_left"]]),
                        tendon_force=-s.data.ctrl, done=s.done, terminated=s.info["terminated"],
                        body_pos=s.obs[OBS_GROUPS["body_pos"]], body_rot=s.obs[OBS_GROUPS["body_rot"]],
                        pelvis_height=s.metrics["pelvis_height"], pelvis_roll=s.metrics["pelvis_roll"])
+            if "weights" in det:  # the modular actor's coordinator; controllers have none
+                rec["weights"] = det["weights"]
             return s, rec
 
         return jax.lax.scan(one, s, None, length=steps)[1]
@@ -321,7 +299,7 @@ def parse_args(argv=None):
     ap = argparse.ArgumentParser(prog="python -m mjx_posture.evaluate", description=__doc__,
                                  formatter_class=argparse.RawDescriptionHelpFormatter)
     g = ap.add_mutually_exclusive_group(required=True)
-    g.add_argument("--run", type=Path, help="a training run directory")
+    g.add_argument("--run", type=Path, help="a training run directory, or an ES run's (its controller)")
     g.add_argument("--compare", nargs="+", metavar="RUN[:CHECKPOINT]",
                    help="several agents side by side: runs, each optionally with its own "
                         "checkpoint (runs/it:best_median10 runs/it:refine_best_reward)")
@@ -364,11 +342,10 @@ def evaluate_run(run: Path, checkpoint: str, protocols, args, label_prefix: str)
     import jax
     import jax.numpy as jnp
 
-    from mjx_posture import checkpoint as ck
     from mjx_posture.env import Scenario, make_env
 
-    agent, actors, norm, cfg, meta = ck.load_policy(run, checkpoint)
-    env = make_env(cfg.env, time_limit=args.horizon)
+    agent, actors, norm, env_cfg, train_seed, meta = load_agent(run, checkpoint)
+    env = make_env(env_cfg, time_limit=args.horizon)
     devices = args.devices or (len(jax.devices()) if jax.devices()[0].platform == "gpu" else 1)
     # On a CPU one test per block, or one per device when the tests are split.
     block = args.block or (default_block() if devices == 1 else max(default_block(), devices))
@@ -398,13 +375,52 @@ def evaluate_run(run: Path, checkpoint: str, protocols, args, label_prefix: str)
               f"{np.sum(broken == 1)} non-finite, {np.sum(broken == 2)} implausible ({wall:.0f} s)",
               file=sys.stderr, flush=True)
         out[label] = dict(protocols=summarise(tests, st, broken),
-                          meta=dict(run=str(run), checkpoint=checkpoint, train_seed=cfg.seed,
+                          meta=dict(run=str(run), checkpoint="controller" if norm is None else checkpoint,
+                                    train_seed=train_seed,
                                     seed_index=s, n_tests=len(tests), wall_s=wall,
                                     device=jax.devices()[0].device_kind, horizon=args.horizon))
         sc = Scenario.make(drop_height=0.02, time_limit=args.episode_seconds)
         episodes[label] = record_episode(env, agent, actor, nrm, sc, jax.random.PRNGKey(PAPER_TEST_SEEDS[0]),
                                          int(round(args.episode_seconds / env.dt)))
-    return out, episodes, cfg
+    return out, episodes
+
+
+def is_controller_run(run: Path) -> bool:
+    """An ES run (:mod:`mjx_posture.es`): a controller.npz and no training config."""
+    return (Path(run) / "controller.npz").is_file() and not (Path(run) / "config.yaml").is_file()
+
+
+def is_ppo_run(run: Path) -> bool:
+    """A Brax PPO run (:mod:`mjx_posture.ppo`)."""
+    return (Path(run) / "ppo_params.pkl").is_file() and (Path(run) / "ppo.json").is_file()
+
+
+def load_agent(run: Path, checkpoint: str):
+    """(agent, actor params [seeds, ...], normaliser, env config, training seed, meta) of
+    a training run's checkpoint, or of an ES run's controller or a PPO run's policy (one
+    seed, no separate normaliser; ``checkpoint`` is ignored)."""
+    import jax
+
+    from mjx_posture import checkpoint as ck
+    from mjx_posture import controllers
+    from mjx_posture.config import EnvConfig
+
+    if is_controller_run(run):
+        ctrl, params, _ = controllers.load(run / "controller.npz")
+        es_args = run / "es.json"
+        seed = json.loads(es_args.read_text()).get("seed") if es_args.is_file() else None
+        # ES trains on the default env (drops aside); each test sets its own scenario.
+        return ctrl, jax.tree_util.tree_map(lambda x: np.asarray(x)[None], params), None, \
+            EnvConfig(), seed, {}
+    if is_ppo_run(run):
+        from mjx_posture import ppo
+
+        policy, params, meta = ppo.load_policy(run)
+        env = ppo.env_config(meta["config"])
+        return policy, jax.tree_util.tree_map(lambda x: np.asarray(x)[None], params), None, \
+            env, meta.get("seed"), {}
+    agent, actors, norm, cfg, meta = ck.load_policy(run, checkpoint)
+    return agent, actors, norm, cfg.env, cfg.seed, meta
 
 
 def agents_from(runs, default_checkpoint: str):
@@ -436,15 +452,18 @@ def main(argv=None):
     protocols = protocols_from(args.protocol)
     agents = agents_from([args.run] if args.run else args.compare, args.checkpoint)
     for r, name, _ in agents:
+        if is_controller_run(r) or is_ppo_run(r):
+            continue
         if not (r / "config.yaml").is_file():
-            raise SystemExit(f"{r}: not a training run (no config.yaml)")
+            raise SystemExit(f"{r}: not a training run (config.yaml), an ES run (controller.npz) "
+                             "or a PPO run (ppo_params.pkl)")
         have = ck.available(r)
         if name not in have:
             raise SystemExit(f"{r}: no checkpoint {name!r}; available: {', '.join(have) or 'none'}")
     args.out.mkdir(parents=True, exist_ok=True)
     results, episodes = {}, {}
     for r, name, label in agents:
-        res, eps, _ = evaluate_run(r, name, protocols, args, label)
+        res, eps = evaluate_run(r, name, protocols, args, label)
         results.update(res)
         episodes.update(eps)
     (args.out / "results.json").write_text(json.dumps(results, indent=1))

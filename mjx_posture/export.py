@@ -64,13 +64,13 @@ def read_mot(path: Path):
 
 def write_npz(path: Path, ep: dict) -> Path:
     """Everything of the episode: time, coordinates (rad/m), body poses (OpenSim frame),
-    activations, excitations, vertical GRFs, tendon forces, coordinator weights."""
+    activations, excitations, vertical GRFs, tendon forces, and the coordinator weights of a modular actor."""
     np.savez_compressed(
         path, time=ep["time"], coordinate_names=np.array(COORDINATES), coordinates=coordinates(ep),
         body_names=np.array(("ground",) + BODY_NAMES),
         body_pos=np.asarray(ep["body_pos"]).reshape(len(ep["time"]), 14, 3),
         body_rot=np.asarray(ep["body_rot"]).reshape(len(ep["time"]), 14, 3),
         muscle_names=np.array(MUSCLE_NAMES), activation=ep["activation"], excitation=ep["excitation"],
-        grf_vertical=ep["grf"], tendon_force=ep["tendon_force"], coordinator_weights=ep["weights"],
-        fell=ep["fell"], **{f"scenario_{k}": v for k, v in ep["scenario"].items()})
+        grf_vertical=ep["grf"], tendon_force=ep["tendon_force"],
+        **({"coordinator_weights": ep["weights"]} if "weights" in ep else {}), fell=ep["fell"], **{f"scenario_{k}": v for k, v in ep["scenario"].items()})
     return Path(path)

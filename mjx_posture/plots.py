@@ -165,5 +165,6 @@ def all_figures(results, episodes, out: Path) -> list[Path]:
     incline(results, out)
     for label, ep in episodes.items():
         activation_heatmap(ep, label, out)
-        coordinator(ep, label, out)
+        if "weights" in ep:
+            coordinator(ep, label, out)
     return sorted(out.glob("*.png"))

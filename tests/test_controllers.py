@@ -9,40 +9,62 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from mjx_posture import es
+from mjx_posture import controllers, es
 from mjx_posture.controllers import LinearFeedback
+from mjx_posture.env import OBS_GROUPS
+from mjx_posture.model import OBS_BODIES
 
 
-def test_linear_feedback_is_a_policy_around_the_standing_pose(env):
+def test_linear_feedback_is_a_policy_around_the_standing_pose(env, tmp_path):
     ref = LinearFeedback.standing_reference(env)
     ctrl = LinearFeedback(ref)
     params = ctrl.init(0.05)
-    assert sum(x.size for x in jax.tree_util.tree_leaves(params)) == 1078
+    assert ctrl.num_features == 25 and len(set(ctrl.names)) == 25
+    assert sum(x.size for x in jax.tree_util.tree_leaves(params)) == 22 * 25 + 22
     u = ctrl.policy(params, None, jnp.asarray(ref))
     np.testing.assert_allclose(np.asarray(u), 0.05, rtol=1e-5)  # no error, no feedback
-    # A pelvis pitched forward (body_rot of the pelvis) moves the excitations by W.
-    params = dict(params, W=params["W"].at[:, -3].set(1.0))
-    obs = jnp.asarray(ref).at[ctrl.index[-3]].add(0.5)
+    # The pelvis 2 cm forward of the feet (body_pos x of the pelvis) is 0.4 of the
+    # balance feature, and moves the excitations through its column of W.
+    fwd = ctrl.names.index("pelvis_over_feet_forward")
+    obs = jnp.asarray(ref).at[OBS_GROUPS["body_pos"].start + 3 * OBS_BODIES.index("pelvis")].add(0.02)
+    f = np.asarray(ctrl.features(obs))
+    np.testing.assert_allclose(f[fwd], 0.4, rtol=1e-4)
+    assert np.abs(np.delete(f, fwd)).max() < 1e-5
+    params = dict(params, W=params["W"].at[:, fwd].set(1.0))
     u2 = ctrl.policy(params, None, jnp.stack([obs, obs]))
     assert u2.shape == (2, 22) and np.all(np.asarray(u2) > 0.05)
     assert np.allclose(np.asarray(ctrl.rollout_fn()(params, obs, None)), np.asarray(u2[0]))
+    # Saved and loaded whole; a file of another feature set is refused by name.
+    path = controllers.save(tmp_path / "c.npz", ctrl, params, generation=3)
+    back, p2, meta = controllers.load(path)
+    assert back.names == ctrl.names and int(meta["generation"]) == 3
+    np.testing.assert_array_equal(np.asarray(back.policy(p2, None, obs)), np.asarray(u2[0]))
+    np.savez(tmp_path / "old.npz", W=np.zeros((22, 48)), b=np.zeros(22), reference=np.zeros(48))
+    with pytest.raises(ValueError, match="not a LinearFeedback controller file"):
+        controllers.load(tmp_path / "old.npz")
 
 
 def test_es_runs_and_resumes(tmp_path):
     out = tmp_path / "es"
     base = ["--popsize", "4", "--envs-per-member", "2", "--seconds", "0.05", "--out", str(out),
-            "--checkpoint-every", "1", "--drop", "0.0", "0.02"]
+            "--checkpoint-every", "1", "--drop", "0.0", "0.02", "--seconds-start", "0.02"]
     assert es.main(base + ["--generations", "2"]) == 0
     rows = list(csv.DictReader((out / "es.csv").open()))
     assert [int(r["generation"]) for r in rows] == [1, 2]
-    assert all(float(r["fitness_max"]) <= 0.05 + 2e-3 and r["broken"] == "0" for r in rows)
+    # Nobody falls in 20 ms: the horizon doubles, 0.02 -> 0.04 s (-> 0.05 s, the cap).
+    assert [round(float(r["horizon_s"]), 3) for r in rows] == [0.02, 0.04]
+    for r in rows:
+        h = float(r["horizon_s"])
+        assert h - 1e-3 - 1e-6 <= float(r["fitness_min"]) <= float(r["fitness_max"]) <= h + 2e-3
+        assert r["broken"] == "0" and int(r["env_steps"]) >= 5 * 2 * round(h / 0.01)
     first = np.load(out / "controller.npz")
-    assert first["W"].shape == (22, 48) and int(first["generation"]) == 2
+    assert first["W"].shape == (22, 25) and int(first["generation"]) == 2
     with pytest.raises(SystemExit, match="already holds an ES run"):
         es.main(base + ["--generations", "3"])
     assert es.main(base + ["--generations", "3", "--resume"]) == 0
     rows = list(csv.DictReader((out / "es.csv").open()))
     assert [int(r["generation"]) for r in rows] == [1, 2, 3]
+    assert round(float(rows[-1]["horizon_s"]), 3) == 0.05  # the resumed horizon, capped
     assert not np.array_equal(np.load(out / "controller.npz")["W"], first["W"])  # it moved
     with pytest.raises(SystemExit, match="--resume: no checkpoint 'latest'"):
         es.main(base + ["--generations", "1", "--resume", "--out", str(tmp_path / "none")])
@@ -71,6 +93,7 @@ def test_es_scores_a_broken_episode_zero_and_counts_it():
 
     opt = es.OpenES(BreakingReach(auto_reset=False), Constant(), popsize=2, envs_per_member=3, seconds=0.5)
     thetas = jnp.array([[jnp.nan, 0.5], [0.5, 0.5]])
-    score, broken = opt.fitness(thetas, jax.random.PRNGKey(1))
+    score, broken, ran = opt.fitness(thetas, jax.random.PRNGKey(1))
     assert np.all(np.asarray(broken[0])) and np.all(np.asarray(score[0]) == 0.0)
     assert not np.any(np.asarray(broken[1])) and np.all(np.asarray(score[1]) > 0.0)
+    assert int(ran) >= opt.steps
