@@ -99,6 +99,19 @@ def test_zero_excitation_falls_in_every_protocol(const_evaluator):
     assert np.all(broken == 0)
 
 
+def test_sharded_evaluation_matches(policy, const_evaluator):
+    """Blocks split over 4 (conftest's host) devices give the one-device durations; the
+    one-device side is the module's compiled evaluator."""
+    env = policy[0]
+    trials = build_trials(["drop"], 1, (10638,))
+    u = {"u": jnp.float32(0.05)}
+    one = const_evaluator.standing_times(u, None, trials)[0]
+    four = Evaluator(env, ConstAgent(), horizon=5.0, block=4, devices=4).standing_times(u, None, trials)[0]
+    np.testing.assert_allclose(four, one, atol=0.0101)  # at most one control step apart
+    with pytest.raises(ValueError, match="--devices 4: --block 6 cannot be split evenly over 4 devices"):
+        Evaluator(env, ConstAgent(), horizon=5.0, block=6, devices=4)
+
+
 def test_broken_simulation_is_never_standing_time(policy, const_evaluator):
     """A blow-up (NaN excitations) ends the test at once, is counted, and never enters
     the statistics."""

@@ -5,7 +5,6 @@ from __future__ import annotations
 import csv
 
 import jax
-import numpy as np
 import pytest
 
 from mjx_posture import diagnostics
@@ -85,22 +84,6 @@ def test_carry_shardings_cover_envs_and_replay():
     assert sh.env.obs.spec == jax.sharding.PartitionSpec(None, "dev")
     assert sh.buffer.data.reward.spec == jax.sharding.PartitionSpec(None, None, "dev")
     assert sh.ts.actor["coordinator"]["dense_0"]["kernel"].spec == jax.sharding.PartitionSpec()
-
-
-def test_sharded_evaluation_matches(env):
-    from mjx_posture.evaluate import Evaluator, build_trials
-    import jax.numpy as jnp
-
-    class ConstAgent:
-        def policy(self, actor, norm, obs, details=False):
-            return jnp.full(obs.shape[:-1] + (22,), 0.05)
-
-    trials = build_trials(["drop"], 1, (10638,))
-    one = Evaluator(env, ConstAgent(), horizon=3.0, block=4, devices=1).standing_times({}, None, trials)[0]
-    four = Evaluator(env, ConstAgent(), horizon=3.0, block=4, devices=4).standing_times({}, None, trials)[0]
-    np.testing.assert_allclose(four, one, atol=0.0101)  # at most one control step apart
-    with pytest.raises(ValueError, match="--devices 4: --block 6 cannot be split evenly over 4 devices"):
-        Evaluator(env, ConstAgent(), horizon=3.0, block=6, devices=4)
 
 
 def test_evaluate_sets_up_cpu_devices_before_jax_starts(tmp_path):
