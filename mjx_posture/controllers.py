@@ -22,7 +22,9 @@ nothing and are left out, and so is the pelvis's absolute position on the ground
 Controllers follow the agent interface that :class:`mjx_posture.evaluate.Evaluator`
 uses, ``policy(params, norm, obs) -> excitations in [0, 1]`` (``norm`` is ignored), and
 :meth:`LinearFeedback.rollout_fn` gives the ``policy_fn(params, obs, key)`` form of
-:func:`mjx_posture.rollout`. :func:`save` / :func:`load` keep one in an ``.npz``.
+:func:`mjx_posture.rollout`. :func:`save` / :func:`load` keep one in an ``.npz``, and
+:func:`pretrained` loads the one shipped with the package (it stands 360 s on every drop
+test of 0-10 cm; RESULTS.md).
 """
 
 from __future__ import annotations
@@ -38,6 +40,9 @@ from mjx_posture.env import ACTION_SIZE, OBS_GROUPS, OBS_SIZE
 from mjx_posture.model import OBS_BODIES, OBS_JOINTS
 
 HIGHEST = jax.lax.Precision.HIGHEST
+# The controller tuned by ``benchmarks/gpu_es.sh`` (OpenAI-ES, 1024 members x 4 envs, 0-10
+# cm drops, 103 generations, 402 s on an H200); RESULTS.md has its evaluation.
+PRETRAINED = Path(__file__).resolve().parent / "assets" / "linear_feedback_es.npz"
 ANGLE_SCALE = 0.1  # rad
 VELOCITY_SCALE = 1.0  # rad/s
 POSITION_SCALE = 0.05  # m
@@ -116,6 +121,11 @@ def save(path: Path, ctrl: LinearFeedback, params, **meta) -> Path:
              reference_obs=ctrl.reference_obs, names=np.array(ctrl.names), **meta)
     os.replace(tmp, path)
     return path
+
+
+def pretrained() -> tuple[LinearFeedback, dict, dict]:
+    """(controller, params, meta) of the shipped ES-tuned controller (:data:`PRETRAINED`)."""
+    return load(PRETRAINED)
 
 
 def load(path: Path) -> tuple[LinearFeedback, dict, dict]:

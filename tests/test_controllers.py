@@ -97,3 +97,27 @@ def test_es_scores_a_broken_episode_zero_and_counts_it():
     assert np.all(np.asarray(broken[0])) and np.all(np.asarray(score[0]) == 0.0)
     assert not np.any(np.asarray(broken[1])) and np.all(np.asarray(score[1]) > 0.0)
     assert int(ran) >= opt.steps
+
+
+def test_shipped_controller_stands_after_every_drop(tmp_path):
+    """The ES-tuned controller shipped with the package stands every drop test of 0-10 cm
+    (3 s here; 360 s on a GPU, RESULTS.md); a passive body falls within about 1 s. It is
+    loaded the way ``evaluate --run`` loads an ES run."""
+    import json
+
+    from mjx_posture import evaluate
+    from mjx_posture.env import make_env
+
+    ctrl, params, meta = controllers.pretrained()
+    run = tmp_path / "es"
+    run.mkdir()
+    controllers.save(run / "controller.npz", ctrl, params, **meta)
+    (run / "es.json").write_text(json.dumps({"seed": 7}))
+    assert evaluate.is_controller_run(run) and not evaluate.is_ppo_run(run)
+    agent, actors, norm, env_cfg, seed, _ = evaluate.load_agent(run, "ignored")
+    assert norm is None and seed == 7 and actors["W"].shape == (1, 22, 25)
+    tests = evaluate.build_trials(["drop"], 1, (10638,))
+    ev = evaluate.Evaluator(make_env(env_cfg, time_limit=3.0), agent, horizon=3.0, block=len(tests))
+    st, broken = ev.standing_times(jax.tree_util.tree_map(lambda x: jnp.asarray(x[0]), actors), None, tests)
+    assert np.all(broken == 0)
+    np.testing.assert_allclose(st, 3.0, atol=1e-4)
