@@ -5,7 +5,8 @@
 * ``drop.png`` - box plots against drop height (Fig. 4a);
 * ``incline.png`` - box plots against forward and lateral inclination (Fig. 4b, 4c);
 * ``activation_<agent>.png`` - muscle-activation heat map of an episode (Fig. 6);
-* ``coordinator_<agent>.png`` - coordinator weights over time: which sub-policy acts.
+* ``coordinator_<agent>.png`` - coordinator weights over time: which sub-policy acts;
+* :func:`es_curve` - an ES run's learning curve from its ``es.csv``.
 """
 
 from __future__ import annotations
@@ -151,6 +152,31 @@ def coordinator(ep, label, out: Path):
     ax.legend(fontsize=7, ncol=4, loc="upper right")
     fig.savefig(out / f"coordinator_{_safe(label)}.png", dpi=110, bbox_inches="tight")
     plt.close(fig)
+
+
+def es_curve(csv_path: Path, out: Path, title: str = "") -> Path:
+    """Fitness of the population (mean, best member) and of the mean controller, and the
+    episode horizon, against wall-clock time (``es.csv`` of :mod:`mjx_posture.es`)."""
+    import csv
+
+    plt = _plt()
+    rows = list(csv.DictReader(Path(csv_path).open()))
+    t = np.cumsum([float(r["wall_s"]) for r in rows])
+    col = {k: np.array([float(r[k]) for r in rows]) for k in
+           ("horizon_s", "fitness_mean", "fitness_max", "centre_fitness")}
+    fig, ax = plt.subplots(figsize=(7, 3.6))
+    ax.plot(t, col["horizon_s"], "k:", label="episode horizon")
+    ax.plot(t, col["fitness_max"], color="tab:green", lw=1, label="best member")
+    ax.plot(t, col["fitness_mean"], color="tab:blue", label="population mean")
+    ax.plot(t, col["centre_fitness"], color="tab:red", lw=1, label="mean controller")
+    ax.set_xlabel("wall-clock (s)")
+    ax.set_ylabel("standing (s)")
+    ax.set_title(title or f"ES: {len(rows)} generations")
+    ax.legend(fontsize=8)
+    ax.grid(alpha=0.3)
+    fig.savefig(out, dpi=100, bbox_inches="tight")
+    plt.close(fig)
+    return Path(out)
 
 
 def _safe(label: str) -> str:
