@@ -17,7 +17,7 @@ env:
   drop_height:
     uniform:
     - 0.0
-    - 0.04
+    - 0.1
   incline_forward_deg: 0.0
   incline_lateral_deg: 0.0
   incline_offset: true
