@@ -222,7 +222,9 @@ class StageConfig:
     cycle_policies: bool = False  # only one sub-policy trainable at a time, cycling
     cycle_every: int = 5000  # gradient updates per active sub-policy when cycling
     selection: Literal["stage1", "reward"] = "stage1"  # checkpoint rules (see train.py)
-    init_from: str = ""  # start the stage from this checkpoint's actor (e.g. best_median10)
+    # Start the stage from a policy checkpoint's actor and normaliser: NAME of this run
+    # (e.g. best_median10) or RUN_DIR:NAME of another (e.g. runs/bc:imitation, a warm start).
+    init_from: str = ""
 
 
 @dataclass(frozen=True)
@@ -406,8 +408,9 @@ def validate(obj, where: str = "") -> None:
         _check(obj.max_env_steps >= 0, p + "max_env_steps", "must be >= 0")
         names = [s.name for s in obj.stages]
         _check(len(set(names)) == len(names), p + "stages", f"stage names must be unique: {names}")
-        _check(not obj.stages[0].init_from, p + "stages[0].init_from",
-               "the first stage starts from scratch (init_from must be empty)")
+        _check(not obj.stages[0].init_from or ":" in obj.stages[0].init_from, p + "stages[0].init_from",
+               "the first stage has no checkpoint of its own run to start from: leave it empty, "
+               "or warm-start from another run's policy checkpoint as RUN_DIR:NAME")
         _check(obj.ddpg.buffer_size >= obj.num_envs, p + "ddpg.buffer_size",
                f"must hold at least one batch of transitions (num_envs = {obj.num_envs})")
 

@@ -203,26 +203,34 @@ class Trainer:
         self.stage_end_trees[name] = (merged, meta)
 
     def load_into(self, carry, seed, name):
-        """Replace seed ``seed``'s actor (and normaliser) with checkpoint ``name``'s."""
+        """Replace seed ``seed``'s actor, its target and the normaliser with a policy
+        checkpoint's: ``name`` of this run, or ``RUN_DIR:NAME`` of another run (for
+        example a cloned actor, ``runs/bc:imitation``). A checkpoint of one seed warm-starts
+        every seed; one of several gives each seed its own row."""
         import jax
 
         from mjx_posture import checkpoint as ck
 
-        tree, _ = ck.load(self.out, name)
+        run, _, ckpt = name.rpartition(":")
+        tree, _ = ck.load(Path(run) if run else self.out, ckpt)
         ts = carry.ts
 
         def put_row(cur, new):  # on the host: eager .at[].set would compile per leaf shape
-            cur = np.array(cur)
-            cur[seed] = np.asarray(new)[seed]
+            cur, new = np.array(cur), np.asarray(new)
+            cur[seed] = new[0] if new.shape[0] == 1 else new[seed]
             return cur
 
         actor, norm = jax.device_get((ts.actor, ts.norm))
-        actor = jax.device_put(jax.tree_util.tree_map(put_row, actor, tree["actor"]))
+        actor = jax.tree_util.tree_map(put_row, actor, tree["actor"])
         n = tree["normalizer"]
         norm = jax.device_put(norm.replace(mean=put_row(norm.mean, n["mean"]),
                                            var=put_row(norm.var, n["var"]),
                                            count=put_row(norm.count, n["count"])))
-        return carry.replace(ts=ts.replace(actor=actor, norm=norm))
+        # The target starts at the loaded actor too: bootstrapping through another
+        # policy's target would value the wrong behaviour. (Two transfers: the chunk
+        # donates its inputs, and one buffer may not be donated twice.)
+        return carry.replace(ts=ts.replace(actor=jax.device_put(actor), actor_target=jax.device_put(actor),
+                                           norm=norm))
 
     # ---------------------------------------------------------------------- stages
     def progress_fraction(self, stats) -> float:
@@ -327,6 +335,11 @@ class Trainer:
         else:
             with metrics_path.open("w", newline="") as f:
                 csv.DictWriter(f, self.fields).writeheader()
+            first = self.cfg.stages[0].init_from  # a warm start (validated: RUN:NAME)
+            if first:
+                for s in range(self.cfg.num_seeds):
+                    carry = self.load_into(carry, s, first)
+                carry = self.place(carry)
         # On --resume too: --set may change what is left (e.g. a stage's budget), and
         # config.yaml must say what the run finally was.
         cfgmod.dump(self.cfg, self.out / "config.yaml")

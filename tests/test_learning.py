@@ -331,6 +331,35 @@ def test_locked_critic_stage_freezes_the_normaliser(tmp_path):
     assert not np.array_equal(a["action"], b["action"])  # the coordinator did train
 
 
+def test_warm_start_from_another_runs_policy_checkpoint(tmp_path):
+    """``stages[0].init_from = RUN_DIR:NAME``: every seed starts from that run's actor and
+    normaliser (a one-seed checkpoint fills all seeds), target included; a critic-only
+    first stage keeps them exactly."""
+    from mjx_posture import checkpoint as ck
+
+    src = tmp_path / "src"
+    Trainer(toy_config(num_envs=8, chunk_steps=40, stages=[dict(name="s1", episodes=10000)]), src,
+            env=PointReach(), progress=False, devices=1).run(checkpoint_every=100, stop_after_chunks=2)
+    tree, _ = ck.load(src, "best_reward")
+    cfg = toy_config(num_seeds=2, num_envs=8, chunk_steps=40,
+                     ddpg=dict(batch_size=32, buffer_size=4000, warmup_steps=16, updates_per_step=1),
+                     stages=[dict(name="warmup", episodes=10000, train=["critic"],
+                                  init_from=f"{src}:best_reward")])
+    carry = Trainer(cfg, tmp_path / "warm", env=PointReach(), progress=False,
+                    devices=1).run(checkpoint_every=100, stop_after_chunks=1)
+    for s in range(2):
+        for got, want in zip(jax.tree_util.tree_leaves(carry.ts.actor),
+                             jax.tree_util.tree_leaves(tree["actor"])):
+            np.testing.assert_array_equal(np.asarray(got)[s], np.asarray(want)[0])
+        for got, want in zip(jax.tree_util.tree_leaves(carry.ts.actor_target),
+                             jax.tree_util.tree_leaves(tree["actor"])):
+            np.testing.assert_allclose(np.asarray(got)[s], np.asarray(want)[0], rtol=1e-6, atol=1e-7)
+        np.testing.assert_array_equal(np.asarray(carry.ts.norm.mean)[s], np.asarray(tree["normalizer"]["mean"])[0])
+    assert int(np.asarray(carry.ts.updates).min()) > 0  # the critic did train
+    with pytest.raises(C.ConfigError, match=r"stages\[0\].init_from.*RUN_DIR:NAME"):
+        C.validate(toy_config(stages=[dict(name="s", init_from="best_reward")]))
+
+
 def test_seeds_train_independently(tmp_path):
     cfg = toy_config(num_seeds=3, num_envs=8, chunk_steps=50, stages=[dict(name="s1", episodes=40)])
     Trainer(cfg, tmp_path, env=PointReach(), progress=False, devices=1).run(checkpoint_every=100)
