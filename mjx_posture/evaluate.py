@@ -299,7 +299,7 @@ def parse_args(argv=None):
     ap = argparse.ArgumentParser(prog="python -m mjx_posture.evaluate", description=__doc__,
                                  formatter_class=argparse.RawDescriptionHelpFormatter)
     g = ap.add_mutually_exclusive_group(required=True)
-    g.add_argument("--run", type=Path, help="a training run directory, or an ES run's (its controller)")
+    g.add_argument("--run", type=Path, help="a training, ES or PPO run directory")
     g.add_argument("--compare", nargs="+", metavar="RUN[:CHECKPOINT]",
                    help="several agents side by side: runs, each optionally with its own "
                         "checkpoint (runs/it:best_median10 runs/it:refine_best_reward)")
@@ -375,7 +375,7 @@ def evaluate_run(run: Path, checkpoint: str, protocols, args, label_prefix: str)
               f"{np.sum(broken == 1)} non-finite, {np.sum(broken == 2)} implausible ({wall:.0f} s)",
               file=sys.stderr, flush=True)
         out[label] = dict(protocols=summarise(tests, st, broken),
-                          meta=dict(run=str(run), checkpoint="controller" if norm is None else checkpoint,
+                          meta=dict(run=str(run), checkpoint=meta.get("checkpoint", checkpoint),
                                     train_seed=train_seed,
                                     seed_index=s, n_tests=len(tests), wall_s=wall,
                                     device=jax.devices()[0].device_kind, horizon=args.horizon))
@@ -411,14 +411,14 @@ def load_agent(run: Path, checkpoint: str):
         seed = json.loads(es_args.read_text()).get("seed") if es_args.is_file() else None
         # ES trains on the default env (drops aside); each test sets its own scenario.
         return ctrl, jax.tree_util.tree_map(lambda x: np.asarray(x)[None], params), None, \
-            EnvConfig(), seed, {}
+            EnvConfig(), seed, {"checkpoint": "controller"}
     if is_ppo_run(run):
         from mjx_posture import ppo
 
         policy, params, meta = ppo.load_policy(run)
         env = ppo.env_config(meta["config"])
         return policy, jax.tree_util.tree_map(lambda x: np.asarray(x)[None], params), None, \
-            env, meta.get("seed"), {}
+            env, meta.get("seed"), {"checkpoint": "ppo_params"}
     agent, actors, norm, cfg, meta = ck.load_policy(run, checkpoint)
     return agent, actors, norm, cfg.env, cfg.seed, meta
 
