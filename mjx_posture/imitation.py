@@ -13,7 +13,7 @@ An episode that ends (a fall or the time limit) is followed by a fresh one; the 
 a step that broke (non-finite or implausible) is left out and counted.
 
 Output in ``--out``: ``config.yaml`` and the policy checkpoint ``imitation`` (actor and
-normaliser, one seed), which ``python -m mjx_posture.evaluate --run OUT --checkpoint
+normaliser, one seed; rewritten after every round), which ``python -m mjx_posture.evaluate --run OUT --checkpoint
 imitation`` evaluates like any agent's, and ``imitation.csv`` (per round: data size,
 fit loss, the falls and broken states of the round's rollout, whose policy it names).
 """
@@ -164,12 +164,17 @@ def main(argv=None):
         print(f"round {r} ({row['rollout_by']}): {row['falls']} falls in {row['env_seconds']:g} env-seconds, "
               f"{row['broken_states']} broken states; fit on {row['states']} states, loss "
               f"{row['fit_loss']:.2e}, {row['wall_s']:.0f} s", file=sys.stderr, flush=True)
-    seed_axis = lambda t: jax.tree_util.tree_map(lambda x: np.asarray(x)[None], t)  # noqa: E731
-    ck.save(out, CHECKPOINT, dict(actor=seed_axis(actor),
-                                  normalizer=dict(mean=seed_axis(norm.mean), var=seed_axis(norm.var),
-                                                  count=seed_axis(norm.count))),
-            dict(teacher=str(args.teacher), rounds=args.rounds, fit_loss=float(loss)), step=args.rounds)
+        # Every round's actor is kept (atomically), so a killed run leaves its last one.
+        ck.save(out, CHECKPOINT, dict(actor=seed_axis(actor),
+                                      normalizer=dict(mean=seed_axis(norm.mean), var=seed_axis(norm.var),
+                                                      count=seed_axis(norm.count))),
+                dict(teacher=str(args.teacher), rounds=r + 1, fit_loss=float(loss)), step=r + 1)
     return 0
+
+
+def seed_axis(tree):
+    """A leading seed axis of 1, as the policy checkpoints of training runs have."""
+    return jax.tree_util.tree_map(lambda x: np.asarray(x)[None], tree)
 
 
 if __name__ == "__main__":
