@@ -392,7 +392,9 @@ def is_controller_run(run: Path) -> bool:
 
 def is_ppo_run(run: Path) -> bool:
     """A Brax PPO run (:mod:`mjx_posture.ppo`)."""
-    return (Path(run) / "ppo_params.pkl").is_file() and (Path(run) / "ppo.json").is_file()
+    from mjx_posture.ppo import PARAMS
+
+    return (Path(run) / PARAMS).is_file() and (Path(run) / "ppo.json").is_file()
 
 
 def load_agent(run: Path, checkpoint: str):

@@ -142,19 +142,22 @@ def main(argv=None):
     roll_student = jax.jit(lambda p, k: collect(env, student_act, p, args.envs, steps, k))
     label = jax.jit(lambda o: teacher.policy(t_params, None, o))
     fit = make_fit(agent, args.batch, args.lr)
-    obs_all, w_all = [], []
+    obs_all, w_all, label_all = [], [], []
     with (out / "imitation.csv").open("w", newline="") as f:
         csv.DictWriter(f, CSV_FIELDS).writeheader()
     for r in range(args.rounds):
         t0 = time.perf_counter()
         key, k_roll, k_fit = jax.random.split(key, 3)
         obs, valid, fell = roll_teacher(k_roll) if r == 0 else roll_student((actor, norm), k_roll)
-        obs_all.append(np.asarray(obs).reshape(-1, OBS_SIZE))
+        obs = obs.reshape(-1, OBS_SIZE)
+        obs_all.append(np.asarray(obs))
+        label_all.append(np.asarray(label(obs)))  # each state is labelled once
         w_all.append(np.asarray(valid, np.float32).reshape(-1))
         data = jnp.asarray(np.concatenate(obs_all))
         weight = jnp.asarray(np.concatenate(w_all))
         norm = Normalizer.create(OBS_SIZE).update(data[weight > 0])
-        actor, loss = fit(actor, norm, data, label(data), weight, k_fit, args.fit_steps)
+        actor, loss = fit(actor, norm, data, jnp.asarray(np.concatenate(label_all)), weight, k_fit,
+                          args.fit_steps)
         row = dict(round=r, rollout_by="teacher" if r == 0 else "student",
                    states=int(np.sum(np.asarray(weight) > 0)), broken_states=int(np.sum(~np.asarray(valid))),
                    falls=int(np.sum(np.asarray(fell))), env_seconds=round(args.envs * steps * env.dt, 2),

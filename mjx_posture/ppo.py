@@ -172,9 +172,9 @@ class BraxPolicy:
 
 def env_config(cfg: dict):
     """The :class:`EnvConfig` a PPO config trains on (its ``env`` overrides applied)."""
-    from mjx_posture.env import make_env
+    from mjx_posture import config as cfgmod
 
-    return make_env(**cfg["env"]).config
+    return cfgmod.replace(cfgmod.EnvConfig(), **cfg["env"])
 
 
 def load_policy(run: Path):
