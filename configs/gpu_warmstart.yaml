@@ -16,7 +16,7 @@ ddpg:
   updates_per_step: 4
   actor_lr: 0.0001
   critic_lr: 0.0003
-  noise_sigma: 0.05
+  noise_sigma: 0.04         # the clone stands through actuation noise 0.04, falls at 0.08
 stages:
   - name: critic_warmup
     episodes: 1000000000

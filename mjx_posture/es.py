@@ -2,7 +2,7 @@
 
     python -m mjx_posture.es [--popsize 48] [--envs-per-member 4] [--seconds 2.5]
                              [--seconds-start S] [--generations 60] [--drop 0 0.04]
-                             [--out runs/es] [--resume]
+                             [--seeds 1] [--out runs/es] [--resume]
 
 OpenAI-ES (Salimans et al. 2017): antithetic Gaussian perturbations of the flat
 parameter vector, centred-rank fitness shaping, Adam on the estimated gradient. One
@@ -17,10 +17,16 @@ generation costs what its longest-standing env needs. With ``--seconds-start`` t
 horizon starts short and doubles, on the device, each time the population's mean
 stands ``GROW_AT`` of it, up to ``--seconds``.
 
-Outputs in ``--out``: ``es.json`` (the arguments), ``es.csv`` (one row per generation),
-``controller.npz`` (the mean controller, :func:`mjx_posture.controllers.save`, rewritten
-atomically every generation; ``python -m mjx_posture.evaluate --run OUT`` evaluates it)
-and ``checkpoints/latest`` (the whole ES state by name, for ``--resume``).
+``--seeds N`` runs N independent searches (seeds ``--seed`` ... ``--seed + N - 1``) side
+by side in one compiled program (``vmap``): a generation costs what the slowest seed's
+longest-standing env needs, and each seed grows its own horizon.
+
+Outputs in ``--out``: ``es.json`` (the arguments), ``es.csv`` (one row per generation
+and seed; ``env_steps`` are the seed's, ``env_steps_per_s`` all seeds' together),
+``controller.npz`` (the mean controller of every seed, :func:`mjx_posture.controllers.save`,
+with a leading seed axis when ``--seeds`` > 1; rewritten atomically every generation;
+``python -m mjx_posture.evaluate --run OUT`` evaluates every seed) and
+``checkpoints/latest`` (the whole ES state by name, leading seed axis, for ``--resume``).
 """
 
 from __future__ import annotations
@@ -38,7 +44,7 @@ from flax import struct
 
 TIE_BREAK = 1e-3  # s of fitness per unit of mean reward per step
 GROW_AT = 0.75  # fraction of the episode the population's mean must stand to double it
-CSV_FIELDS = ("generation", "horizon_s", "fitness_mean", "fitness_max", "fitness_min",
+CSV_FIELDS = ("generation", "seed", "horizon_s", "fitness_mean", "fitness_max", "fitness_min",
               "centre_fitness", "broken", "theta_norm", "env_steps", "wall_s", "env_steps_per_s")
 
 
@@ -124,6 +130,8 @@ class OpenES:
 
         self.fitness = jax.jit(fitness)
         self.generation = jax.jit(generation, donate_argnums=0)
+        # Independent searches side by side: states with a leading seed axis.
+        self.generations = jax.jit(jax.vmap(generation), donate_argnums=0)
 
     def init(self, key, params=None, horizon: float | None = None):
         """The search's start; ``horizon`` (s, default the full ``seconds``) is the
@@ -136,11 +144,24 @@ class OpenES:
         return ESState(theta, self.tx.init(theta), key, jnp.zeros((), jnp.int32),
                        jnp.asarray(steps, jnp.int32))
 
+    def init_seeds(self, seeds, params=None, horizon: float | None = None):
+        """:meth:`init` of every seed in ``seeds``, stacked on a leading axis."""
+        import jax
+        import jax.numpy as jnp
+
+        states = [self.init(jax.random.PRNGKey(s), params, horizon) for s in seeds]
+        return jax.tree_util.tree_map(lambda *x: jnp.stack(x), *states)
+
     def horizon_steps(self, seconds: float) -> int:
         """Control steps of an episode of ``seconds``, within [1, the full horizon]."""
         return int(min(max(round(seconds / self.env.dt), 1), self.steps))
 
     def params(self, state):
+        """The mean controller's parameters (of every seed, for stacked states)."""
+        import jax
+
+        if state.theta.ndim == 2:
+            return jax.vmap(self.unravel)(state.theta)
         return self.unravel(state.theta)
 
 
@@ -158,7 +179,8 @@ def parse_args(argv=None):
     ap.add_argument("--lr", type=float, default=0.05, help="Adam step size")
     ap.add_argument("--drop", type=float, nargs=2, default=[0.0, 0.04], metavar=("LO", "HI"),
                     help="drop heights (m), uniform (default 0 0.04, the training range)")
-    ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--seed", type=int, default=0, help="the first seed")
+    ap.add_argument("--seeds", type=int, default=1, help="independent searches in one program")
     ap.add_argument("--out", type=Path, default=Path("runs/es"))
     ap.add_argument("--resume", action="store_true", help="continue from checkpoints/latest")
     ap.add_argument("--checkpoint-every", type=int, default=5, metavar="GENERATIONS")
@@ -171,6 +193,7 @@ def parse_args(argv=None):
 def main(argv=None):
     args = parse_args(argv)
     import jax
+    import numpy as np
 
     from mjx_posture import checkpoint as ck
     from mjx_posture import learner_state as ls
@@ -181,6 +204,8 @@ def main(argv=None):
     lo, hi = args.drop
     if not 0 <= lo <= hi:
         raise SystemExit(f"--drop {lo} {hi}: need 0 <= LO <= HI")
+    if args.seeds < 1:
+        raise SystemExit(f"--seeds must be >= 1, got {args.seeds}")
     env = make_env(drop_height={"uniform": [lo, hi]}, time_limit=args.seconds + 1.0)
     ctrl = LinearFeedback(LinearFeedback.standing_reference(env))
     try:
@@ -189,15 +214,21 @@ def main(argv=None):
         raise SystemExit(f"error: {e}") from None
     out = args.out
     out.mkdir(parents=True, exist_ok=True)
-    state = es.init(jax.random.PRNGKey(args.seed), horizon=args.seconds_start)
+    seeds = [args.seed + i for i in range(args.seeds)]
+    state = es.init_seeds(seeds, horizon=args.seconds_start)
     csv_path = out / "es.csv"
     if args.resume:
         try:
             tree, meta = ck.load(out, "latest")
+            if meta.get("seeds", 1) != args.seeds:
+                raise SystemExit(f"--resume: {out} holds {meta.get('seeds', 1)} seed(s); "
+                                 f"got --seeds {args.seeds}")
+            if "seeds" not in meta:  # written before --seeds: one search, no seed axis
+                tree = jax.tree_util.tree_map(lambda x: x[None], tree)
             state = jax.device_put(ls.from_named(tree, state))
         except (ck.CheckpointError, ls.LayoutError) as e:
             raise SystemExit(f"--resume: {e}") from None
-        done = int(state.generation)
+        done = int(state.generation[0])
         rows = list(csv.DictReader(csv_path.open())) if csv_path.is_file() else []
         _write_csv(csv_path, [r for r in rows if int(r["generation"]) <= done])
     else:
@@ -206,35 +237,50 @@ def main(argv=None):
         _write_csv(csv_path, [])
     (out / "es.json").write_text(json.dumps({k: str(v) if isinstance(v, Path) else v
                                              for k, v in vars(args).items()}, indent=1))
-    print(f"OpenES: {es.dim} parameters, {args.popsize} members x {args.envs_per_member} envs, "
-          f"episodes up to {es.steps} steps", file=sys.stderr)
+    print(f"OpenES: {es.dim} parameters, {args.seeds} seed(s) x {args.popsize} members x "
+          f"{args.envs_per_member} envs, episodes up to {es.steps} steps", file=sys.stderr)
     started = time.perf_counter()
-    while int(state.generation) < args.generations:
+    while int(state.generation[0]) < args.generations:
         t0 = time.perf_counter()
-        state, stats = es.generation(state)
+        state, stats = es.generations(state)
         stats = jax.device_get(stats)
         wall = time.perf_counter() - t0
-        g = int(state.generation)
-        row = dict(generation=g, wall_s=round(wall, 3), **{k: float(v) for k, v in stats.items()})
-        row["broken"], row["env_steps"] = int(stats["broken"]), int(stats["env_steps"])
-        row["env_steps_per_s"] = round(row["env_steps"] / wall, 1)
+        g = int(state.generation[0])
+        per_s = round(float(stats["env_steps"].sum()) / wall, 1)
+        rows = []
+        for i, seed in enumerate(seeds):
+            row = dict(generation=g, seed=seed, wall_s=round(wall, 3),
+                       **{k: float(v[i]) for k, v in stats.items()})
+            row["broken"], row["env_steps"] = int(stats["broken"][i]), int(stats["env_steps"][i])
+            row["env_steps_per_s"] = per_s
+            rows.append(row)
         with csv_path.open("a", newline="") as f:
-            csv.DictWriter(f, CSV_FIELDS).writerow(row)
-        print(f"gen {g}: horizon {row['horizon_s']:.2f} s, fitness mean {row['fitness_mean']:.3f} s, "
-              f"max {row['fitness_max']:.3f} s, centre {row['centre_fitness']:.3f} s, "
-              f"broken {row['broken']}, {wall:.1f} s", file=sys.stderr, flush=True)
-        if row["broken"]:
-            print(f"WARNING: generation {g}: {row['broken']} episodes ended in a broken state "
+            csv.DictWriter(f, CSV_FIELDS).writerows(rows)
+        print(f"gen {g}: horizon {_each(rows, 'horizon_s', '{:.2f}')} s, "
+              f"fitness mean {_each(rows, 'fitness_mean')} s, max {_each(rows, 'fitness_max')} s, "
+              f"centre {_each(rows, 'centre_fitness')} s, broken {_each(rows, 'broken', '{}')}, "
+              f"{wall:.1f} s", file=sys.stderr, flush=True)
+        broken = int(stats["broken"].sum())
+        if broken:
+            print(f"WARNING: generation {g}: {broken} episodes ended in a broken state "
                   "(scored 0, counted in es.csv)", file=sys.stderr)
-        controllers.save(out / "controller.npz", ctrl, es.params(state), generation=g)
+        params = es.params(state) if args.seeds > 1 else es.params(
+            jax.tree_util.tree_map(lambda x: x[0], state))
+        controllers.save(out / "controller.npz", ctrl, params, generation=g, seeds=np.array(seeds))
         out_of_time = args.budget_s is not None and time.perf_counter() - started >= args.budget_s
         if g % args.checkpoint_every == 0 or g == args.generations or out_of_time:
-            ck.save(out, "latest", ls.to_named(state), dict(generation=g), step=g)
+            ck.save(out, "latest", ls.to_named(state), dict(generation=g, seeds=args.seeds), step=g)
         if out_of_time:
             print(f"--budget-s {args.budget_s:g} reached after generation {g}; "
                   "continue with --resume", file=sys.stderr)
             break
     return 0
+
+
+def _each(rows, key, fmt="{:.3f}"):
+    """One seed's value, or every seed's in brackets."""
+    v = [fmt.format(r[key]) for r in rows]
+    return v[0] if len(v) == 1 else "[" + " ".join(v) + "]"
 
 
 def _write_csv(path: Path, rows):

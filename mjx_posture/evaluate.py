@@ -411,8 +411,11 @@ def load_agent(run: Path, checkpoint: str):
         ctrl, params, _ = controllers.load(run / "controller.npz")
         es_args = run / "es.json"
         seed = json.loads(es_args.read_text()).get("seed") if es_args.is_file() else None
+        # One seed's W is (22, F); an ES run of several seeds stacks them.
+        if np.ndim(params["W"]) == 2:
+            params = jax.tree_util.tree_map(lambda x: np.asarray(x)[None], params)
         # ES trains on the default env (drops aside); each test sets its own scenario.
-        return ctrl, jax.tree_util.tree_map(lambda x: np.asarray(x)[None], params), None, \
+        return ctrl, jax.tree_util.tree_map(np.asarray, params), None, \
             EnvConfig(), seed, {"checkpoint": "controller"}
     if is_ppo_run(run):
         from mjx_posture import ppo

@@ -59,6 +59,10 @@ def parse_args(argv=None):
     ap.add_argument("--resume", action="store_true", help="continue a killed run from checkpoints/latest")
     ap.add_argument("--checkpoint-every", type=int, default=10, metavar="CHUNKS",
                     help="write checkpoints/latest every this many chunks (default 10)")
+    ap.add_argument("--budget-s", type=float, metavar="SECONDS",
+                    help="stop after the chunk that passes this wall time (compile excluded), "
+                         "with checkpoints/latest written; --resume continues. For "
+                         "time-limited machines")
     ap.add_argument("--no-progress", action="store_true", help="no progress bar")
     ap.add_argument("--no-compile-cache", action="store_true",
                     help="do not use the persistent XLA compilation cache (~/.cache/mjx_posture)")
@@ -132,7 +136,7 @@ def main(argv=None):
 
         print(f"{cfg.num_seeds} seed(s) x {cfg.num_envs} envs on {trainer.num_devices} "
               f"{jax.devices()[0].platform} device(s)", file=sys.stderr)
-    trainer.run(resume=args.resume, checkpoint_every=args.checkpoint_every)
+    trainer.run(resume=args.resume, checkpoint_every=args.checkpoint_every, budget_s=args.budget_s)
     print(f"done: {out} (checkpoints: {', '.join(__import__('mjx_posture.checkpoint', fromlist=['x']).available(out))})")
     return 0
 

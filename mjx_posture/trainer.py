@@ -319,9 +319,11 @@ class Trainer:
 
     # ------------------------------------------------------------------------- run
     def run(self, resume: bool = False, stop_after_chunks: int | None = None,
-            checkpoint_every: int = 10):
-        """Train until every seed finished its stages (or ``stop_after_chunks``, which
-        stops abruptly as a kill would, for tests)."""
+            checkpoint_every: int = 10, budget_s: float | None = None):
+        """Train until every seed finished its stages, or until the chunk that passes
+        ``budget_s`` of wall time after the compile (then ``latest`` is written, and
+        ``resume`` continues). ``stop_after_chunks`` stops abruptly, as a kill would,
+        for tests."""
         import jax
 
         from mjx_posture import config as cfgmod
@@ -351,6 +353,8 @@ class Trainer:
             print(f"compiled the training chunk in {self.compile_s:.1f} s", file=sys.stderr)
         bar = _progress(self.progress)  # after the compile, so that its ETA is the run's
         chunks_run = 0
+        started = time.perf_counter()
+        self.out_of_time = False
         while not all(self.finished):
             t0 = time.perf_counter()
             before = (carry.iterations, carry.ts.updates)
@@ -384,8 +388,13 @@ class Trainer:
             chunks_run += 1
             if stop_after_chunks is not None and chunks_run >= stop_after_chunks:
                 return carry  # as if killed: nothing more is written
-            if self.chunk_index % checkpoint_every == 0 or all(self.finished):
+            self.out_of_time = budget_s is not None and time.perf_counter() - started >= budget_s
+            if self.chunk_index % checkpoint_every == 0 or all(self.finished) or self.out_of_time:
                 self.save_latest(carry)
+            if self.out_of_time and not all(self.finished):
+                print(f"--budget-s {budget_s:g} reached after chunk {self.chunk_index}; "
+                      "continue with --resume", file=sys.stderr, flush=True)
+                break
         if bar is not None:
             bar.close()
         return carry

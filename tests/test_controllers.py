@@ -9,7 +9,7 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from mjx_posture import controllers, es
+from mjx_posture import controllers, es, evaluate
 from mjx_posture.controllers import LinearFeedback
 from mjx_posture.env import OBS_GROUPS
 from mjx_posture.model import OBS_BODIES
@@ -47,23 +47,30 @@ def test_linear_feedback_is_a_policy_around_the_standing_pose(env, tmp_path):
 def test_es_runs_and_resumes(tmp_path):
     out = tmp_path / "es"
     base = ["--popsize", "4", "--envs-per-member", "2", "--seconds", "0.05", "--out", str(out),
-            "--checkpoint-every", "1", "--drop", "0.0", "0.02", "--seconds-start", "0.02"]
+            "--checkpoint-every", "1", "--drop", "0.0", "0.02", "--seconds-start", "0.02",
+            "--seeds", "2", "--seed", "5"]
     assert es.main(base + ["--generations", "2"]) == 0
     rows = list(csv.DictReader((out / "es.csv").open()))
-    assert [int(r["generation"]) for r in rows] == [1, 2]
+    assert [(int(r["generation"]), int(r["seed"])) for r in rows] == [(1, 5), (1, 6), (2, 5), (2, 6)]
     # Nobody falls in 20 ms: the horizon doubles, 0.02 -> 0.04 s (-> 0.05 s, the cap).
-    assert [round(float(r["horizon_s"]), 3) for r in rows] == [0.02, 0.04]
+    assert [round(float(r["horizon_s"]), 3) for r in rows] == [0.02, 0.02, 0.04, 0.04]
     for r in rows:
         h = float(r["horizon_s"])
         assert h - 1e-3 - 1e-6 <= float(r["fitness_min"]) <= float(r["fitness_max"]) <= h + 2e-3
         assert r["broken"] == "0" and int(r["env_steps"]) >= 5 * 2 * round(h / 0.01)
     first = np.load(out / "controller.npz")
-    assert first["W"].shape == (22, 25) and int(first["generation"]) == 2
+    assert first["W"].shape == (2, 22, 25) and int(first["generation"]) == 2
+    assert not np.array_equal(first["W"][0], first["W"][1])  # two searches, not one twice
+    # evaluate takes every seed of the run
+    agent, actors, *_ = evaluate.load_agent(out, "ignored")
+    np.testing.assert_array_equal(actors["W"], first["W"])
     with pytest.raises(SystemExit, match="already holds an ES run"):
         es.main(base + ["--generations", "3"])
+    with pytest.raises(SystemExit, match="holds 2 seed"):
+        es.main(base[:-4] + ["--generations", "3", "--resume"])
     assert es.main(base + ["--generations", "3", "--resume"]) == 0
     rows = list(csv.DictReader((out / "es.csv").open()))
-    assert [int(r["generation"]) for r in rows] == [1, 2, 3]
+    assert [int(r["generation"]) for r in rows] == [1, 1, 2, 2, 3, 3]
     assert round(float(rows[-1]["horizon_s"]), 3) == 0.05  # the resumed horizon, capped
     assert not np.array_equal(np.load(out / "controller.npz")["W"], first["W"])  # it moved
     with pytest.raises(SystemExit, match="--resume: no checkpoint 'latest'"):

@@ -296,6 +296,14 @@ def test_resume_reproduces_uninterrupted_run(tmp_path):
             return [{k: v for k, v in r.items() if k not in TIMING_FIELDS} for r in csv.DictReader(f)]
 
     assert rows(a) == rows(b) and len(rows(a)) > 5
+    # --budget-s: a clean stop after the chunk that passes the wall time, latest written
+    # whatever checkpoint_every says; resuming it gives the same run again.
+    c = tmp_path / "c"
+    tr = Trainer(cfg, c, env=PointReach(), progress=False, devices=1)
+    tr.run(checkpoint_every=100, budget_s=0.0)
+    assert tr.out_of_time and tr.chunk_index == 1 and (c / "checkpoints" / "latest").is_dir()
+    Trainer(cfg, c, env=PointReach(), progress=False, devices=1).run(resume=True, checkpoint_every=100)
+    assert rows(c) == rows(a)
 
 
 def test_locked_critic_stage_freezes_the_normaliser(tmp_path):
