@@ -6,11 +6,14 @@
 * ``incline.png`` - box plots against forward and lateral inclination (Fig. 4b, 4c);
 * ``activation_<agent>.png`` - muscle-activation heat map of an episode (Fig. 6);
 * ``coordinator_<agent>.png`` - coordinator weights over time: which sub-policy acts;
-* :func:`es_curve` - an ES run's learning curve from its ``es.csv``.
+* :func:`es_curve` - an ES run's learning curve from its ``es.csv``;
+* :func:`training_curve` - a DDPG run's, from ``metrics.csv``; :func:`ppo_curve` - a
+  Brax PPO run's, from ``progress.csv``.
 """
 
 from __future__ import annotations
 
+import csv
 from pathlib import Path
 
 import numpy as np
@@ -156,27 +159,84 @@ def coordinator(ep, label, out: Path):
 
 def es_curve(csv_path: Path, out: Path, title: str = "") -> Path:
     """Fitness of the population (mean, best member) and of the mean controller, and the
-    episode horizon, against wall-clock time (``es.csv`` of :mod:`mjx_posture.es`)."""
-    import csv
-
+    episode horizon, against wall-clock time (``es.csv`` of :mod:`mjx_posture.es`); one
+    set of lines per seed of a ``--seeds`` run (the mean controller's line labelled)."""
     plt = _plt()
-    rows = list(csv.DictReader(Path(csv_path).open()))
-    t = np.cumsum([float(r["wall_s"]) for r in rows])
-    col = {k: np.array([float(r[k]) for r in rows]) for k in
-           ("horizon_s", "fitness_mean", "fitness_max", "centre_fitness")}
+    by_seed = _rows_by(csv_path, "seed")
     fig, ax = plt.subplots(figsize=(7, 3.6))
-    ax.plot(t, col["horizon_s"], "k:", label="episode horizon")
-    ax.plot(t, col["fitness_max"], color="tab:green", lw=1, label="best member")
-    ax.plot(t, col["fitness_mean"], color="tab:blue", label="population mean")
-    ax.plot(t, col["centre_fitness"], color="tab:red", lw=1, label="mean controller")
+    for i, (seed, rows) in enumerate(by_seed.items()):
+        t = np.cumsum([float(r["wall_s"]) for r in rows])
+        col = {k: np.array([float(r[k]) for r in rows]) for k in
+               ("horizon_s", "fitness_mean", "fitness_max", "centre_fitness")}
+        one = len(by_seed) == 1
+        ax.plot(t, col["horizon_s"], "k:", lw=0.8, label="episode horizon" if i == 0 else None)
+        if one:
+            ax.plot(t, col["fitness_max"], color="tab:green", lw=1, label="best member")
+            ax.plot(t, col["fitness_mean"], color="tab:blue", label="population mean")
+        ax.plot(t, col["centre_fitness"], color="tab:red" if one else f"C{i}", lw=1,
+                label="mean controller" if one else f"mean controller, seed {seed}")
     ax.set_xlabel("wall-clock (s)")
     ax.set_ylabel("standing (s)")
-    ax.set_title(title or f"ES: {len(rows)} generations")
+    n_gen = len(next(iter(by_seed.values())))
+    ax.set_title(title or f"ES: {n_gen} generations, {len(by_seed)} seed(s)")
     ax.legend(fontsize=8)
     ax.grid(alpha=0.3)
     fig.savefig(out, dpi=100, bbox_inches="tight")
     plt.close(fig)
     return Path(out)
+
+
+def training_curve(csv_path: Path, out: Path, title: str = "") -> Path:
+    """Mean standing time of the finished training episodes per chunk against env steps,
+    one line per seed, with the stage changes marked (``metrics.csv`` of a training run).
+    Training episodes carry exploration noise: this is the behaviour policy's curve."""
+    plt = _plt()
+    by_seed = _rows_by(csv_path, "seed")
+    fig, ax = plt.subplots(figsize=(7, 3.6))
+    for i, (seed, rows) in enumerate(by_seed.items()):
+        pts = [(int(r["env_steps"]), float(r["standing_time_mean"])) for r in rows
+               if r["standing_time_mean"] not in ("", "nan")]
+        if pts:
+            x, y = np.array(pts).T
+            ax.plot(x, y, color=f"C{i}", lw=1, label=f"seed index {seed}")
+    rows = next(iter(by_seed.values()))
+    for a, b in zip(rows, rows[1:]):  # stage changes of the first seed
+        if a["stage"] != b["stage"]:
+            ax.axvline(int(b["env_steps"]), color="k", ls=":", lw=0.8)
+            ax.text(int(b["env_steps"]), ax.get_ylim()[1], f" {b['stage']}", fontsize=7, va="top")
+    ax.set_xlabel("env steps per seed")
+    ax.set_ylabel("standing (s), training episodes")
+    ax.set_title(title or f"DDPG: {len(by_seed)} seed(s)")
+    ax.legend(fontsize=8)
+    ax.grid(alpha=0.3)
+    fig.savefig(out, dpi=100, bbox_inches="tight")
+    plt.close(fig)
+    return Path(out)
+
+
+def ppo_curve(csv_path: Path, out: Path, title: str = "") -> Path:
+    """Standing seconds per evaluation episode of Brax's periodic evaluations against env
+    steps (``progress.csv`` of :mod:`mjx_posture.ppo`)."""
+    plt = _plt()
+    rows = list(csv.DictReader(Path(csv_path).open()))
+    x = np.array([int(r["env_steps"]) for r in rows])
+    fig, ax = plt.subplots(figsize=(7, 3.6))
+    ax.plot(x, [float(r["episode_standing_s"]) for r in rows], "o-", color="tab:purple", lw=1)
+    ax.set_xlabel("env steps")
+    ax.set_ylabel("standing (s), evaluation episodes")
+    ax.set_title(title or "Brax PPO")
+    ax.grid(alpha=0.3)
+    fig.savefig(out, dpi=100, bbox_inches="tight")
+    plt.close(fig)
+    return Path(out)
+
+
+def _rows_by(csv_path: Path, key: str) -> dict:
+    """CSV rows grouped by ``key`` (files without that column: one group)."""
+    groups: dict = {}
+    for r in csv.DictReader(Path(csv_path).open()):
+        groups.setdefault(r.get(key) or "0", []).append(r)
+    return groups
 
 
 def _safe(label: str) -> str:
