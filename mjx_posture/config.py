@@ -211,6 +211,13 @@ class DDPGConfig:
     max_grad_norm: float = 0.0  # 0: no clipping
 
 
+# What a stage can train (StageConfig.train): the actor's four parts, the critic, and the
+# observation normaliser's running statistics, the input layer of both observers and
+# critic. One list for the config, the networks and the masks (mjx_posture.schedule).
+ACTOR_PARTS = ("observers", "policies", "coordinator", "ptanh")
+PARTS = ACTOR_PARTS + ("critic", "normalizer")
+
+
 @dataclass(frozen=True)
 class StageConfig:
     """One training stage: which sub-networks learn, for how long."""
@@ -218,7 +225,9 @@ class StageConfig:
     name: str = "stage"
     episodes: int = 3000  # episodes finished (all envs together) before the stage ends
     env_steps: int = 0  # optional second budget in env steps (all envs); 0 = none
-    train: tuple = ("observers", "policies", "coordinator", "ptanh", "critic")
+    # Parts that learn (PARTS). The normaliser may learn only with both the observers and
+    # the critic, which read it; a stage that does not list it keeps it frozen.
+    train: tuple = PARTS
     cycle_policies: bool = False  # only one sub-policy trainable at a time, cycling
     cycle_every: int = 5000  # gradient updates per active sub-policy when cycling
     selection: Literal["stage1", "reward"] = "stage1"  # checkpoint rules (see train.py)
@@ -393,9 +402,11 @@ def validate(obj, where: str = "") -> None:
         _check(obj.noise_sigma >= 0, p + "noise_sigma", "must be >= 0")
         _check(obj.max_grad_norm >= 0, p + "max_grad_norm", "must be >= 0")
     elif isinstance(obj, StageConfig):
-        allowed = {"observers", "policies", "coordinator", "ptanh", "critic"}
-        bad = sorted(set(obj.train) - allowed)
-        _check(not bad, p + "train", f"unknown part(s) {bad}; allowed: {sorted(allowed)}")
+        bad = sorted(set(obj.train) - set(PARTS))
+        _check(not bad, p + "train", f"unknown part(s) {bad}; allowed: {list(PARTS)}")
+        _check("normalizer" not in obj.train or {"observers", "critic"} <= set(obj.train),
+               p + "train", "'normalizer' learns only together with 'observers' and 'critic', "
+               "which read it (moving it changes what a frozen observer or critic computes)")
         _check(obj.episodes >= 1, p + "episodes", "must be >= 1")
         _check(obj.env_steps >= 0, p + "env_steps", "must be >= 0")
         _check(obj.cycle_every >= 1, p + "cycle_every", "must be >= 1")

@@ -147,9 +147,6 @@ class Critic(nn.Module):
         return q[..., 0]
 
 
-ACTOR_PARTS = ("observers", "policies", "coordinator", "ptanh")
-
-
 def actor_part(name: str) -> str:
     """Which trainable part a top-level actor parameter name belongs to."""
     if name.startswith("observer_"):

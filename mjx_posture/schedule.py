@@ -18,15 +18,13 @@ import jax.numpy as jnp
 import numpy as np
 from flax import struct
 
-from mjx_posture.config import StageConfig
+from mjx_posture.config import PARTS, StageConfig
 from mjx_posture.networks import actor_part
-
-PARTS = ("observers", "policies", "coordinator", "ptanh", "critic")
 
 
 @struct.dataclass
 class StageSpec:
-    train: jax.Array  # (5,) bool, PARTS order
+    train: jax.Array  # (6,) bool, config.PARTS order
     cycle: jax.Array  # () bool: one sub-policy trainable at a time
     cycle_every: jax.Array  # () int32: gradient updates per active sub-policy
     enabled: jax.Array  # () bool: False once a seed has finished all its stages
@@ -64,14 +62,17 @@ def critic_mask(critic_params, spec: StageSpec):
 
 
 def normalizer_trains(spec: StageSpec) -> jax.Array:
-    """Whether the observation normaliser's statistics may move in this stage.
+    """Whether the observation normaliser's statistics may move in this stage: when the
+    stage lists ``normalizer`` (which config validation allows only together with the
+    observers and the critic, its two readers).
 
-    The normaliser is the input layer of both the observers and the critic, so it is
-    frozen whenever either of them is: moving it would change the function a frozen
-    observer or a locked critic computes. The paper has no normaliser; this keeps its
-    refinement stage (coordinator only, critic locked) exactly what it describes.
+    The default lists it, so the paper's stages behave as described: its refinement
+    (coordinator only, critic locked) freezes the normaliser with the critic and the
+    observers, and a critic-only warm-up leaves a loaded actor's inputs unchanged. The
+    paper has no normaliser at all; freezing it with its readers is the choice that keeps
+    every frozen part computing exactly the same function.
     """
-    return spec.train[PARTS.index("observers")] & spec.train[PARTS.index("critic")]
+    return spec.train[PARTS.index("normalizer")]
 
 
 def keep_frozen(new, old, mask):

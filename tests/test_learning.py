@@ -306,6 +306,17 @@ def test_resume_reproduces_uninterrupted_run(tmp_path):
     assert rows(c) == rows(a)
 
 
+def test_the_normaliser_learns_only_where_a_stage_lists_it():
+    from mjx_posture.config import PARTS, StageConfig
+
+    def learns(train):
+        return bool(schedule.normalizer_trains(schedule.StageSpec.from_config(StageConfig(train=train))))
+
+    assert learns(PARTS) and StageConfig().train == PARTS  # the default: everything learns
+    assert not learns(("observers", "policies", "coordinator", "ptanh", "critic"))
+    assert not learns(("coordinator",)) and not learns(("critic",))
+
+
 def test_locked_critic_stage_freezes_the_normaliser(tmp_path):
     """Refinement (coordinator only, critic locked): Q(s, a) on a fixed batch is
     bit-identical across chunks, normaliser included, and the frozen observers stay
@@ -428,6 +439,7 @@ def test_shipped_configs_load():
     ("ddpg.batch_size=big", r"ddpg.batch_size: expected an integer"),
     ("ddpg.gamma=1.5", r"gamma: must be in \[0, 1\)"),
     ("stages.0.train=[observers, brains]", r"unknown part\(s\) \['brains'\]"),
+    ("stages.0.train=[coordinator, normalizer]", r"'normalizer' learns only together with 'observers' and 'critic'"),
     ("env.obs_noise=-0.1", r"obs_noise: values must lie in \[0.0, 1.0\]"),
     ("network.num_policies=0", r"num_policies: must be >= 1"),
 ])
