@@ -209,6 +209,11 @@ class DDPGConfig:
     noise_sigma: float = 0.1
     ou_theta: float = 0.15
     max_grad_norm: float = 0.0  # 0: no clipping
+    # TD3's departures from the paper's DDPG (Fujimoto et al. 2018), each off by default:
+    twin_critics: bool = False  # clipped double-Q: two critics, targets take the smaller
+    target_noise: float = 0.0  # target policy smoothing: Gaussian std on the target action
+    target_noise_clip: float = 0.25  # ... clipped to +- this (excitation units)
+    policy_delay: int = 1  # the actor and the targets update every this many critic updates
 
 
 # What a stage can train (StageConfig.train): the actor's four parts, the critic, and the
@@ -401,6 +406,9 @@ def validate(obj, where: str = "") -> None:
         _check(obj.updates_per_step >= 1, p + "updates_per_step", "must be >= 1")
         _check(obj.noise_sigma >= 0, p + "noise_sigma", "must be >= 0")
         _check(obj.max_grad_norm >= 0, p + "max_grad_norm", "must be >= 0")
+        _check(obj.target_noise >= 0, p + "target_noise", "must be >= 0")
+        _check(obj.target_noise_clip >= 0, p + "target_noise_clip", "must be >= 0")
+        _check(obj.policy_delay >= 1, p + "policy_delay", "must be >= 1")
     elif isinstance(obj, StageConfig):
         bad = sorted(set(obj.train) - set(PARTS))
         _check(not bad, p + "train", f"unknown part(s) {bad}; allowed: {list(PARTS)}")

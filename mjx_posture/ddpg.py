@@ -4,6 +4,12 @@
 normaliser; :class:`DDPG` holds the static parts (networks, optimizers, config) and
 exposes pure functions: ``init``, ``act``, ``update``. Targets bootstrap only through
 non-terminal transitions (a time-limit truncation is not terminal).
+
+The paper's DDPG is the default. TD3's three changes (Fujimoto et al. 2018) are options
+of :class:`~mjx_posture.config.DDPGConfig`: ``twin_critics`` (two critics, stored on a
+leading axis of size 2 of every ``critic`` leaf; targets take the smaller Q, the actor
+ascends the first), ``target_noise`` (clipped Gaussian noise on the target action) and
+``policy_delay`` (the actor and both targets move every ``policy_delay`` critic updates).
 """
 
 from __future__ import annotations
@@ -86,7 +92,10 @@ class DDPG:
         obs = jnp.zeros((self.obs_size,))
         act = jnp.zeros((self.action_size,))
         actor = self.actor.init(ka, obs)["params"]
-        critic = self.critic.init(kc, obs, act)["params"]
+        if self.cfg.twin_critics:  # two independently initialised critics, stacked
+            critic = jax.vmap(lambda k: self.critic.init(k, obs, act)["params"])(jax.random.split(kc))
+        else:
+            critic = self.critic.init(kc, obs, act)["params"]
         return TrainState(actor, critic, actor, critic, self.actor_tx.init(actor),
                           self.critic_tx.init(critic), Normalizer.create(self.obs_size),
                           jnp.zeros((), jnp.int32))
@@ -118,27 +127,41 @@ class DDPG:
         return (a, noise, det["weights"]) if details else (a, noise)
 
     def q_value(self, ts: TrainState, obs, act):
-        """The online critic's Q(s, a) for raw observations."""
+        """The online critic's Q(s, a) for raw observations (the first of twin critics)."""
         return self._q(ts.critic, ts.norm, obs, act)
 
     # ---------------------------------------------------------------------- update
-    def _q(self, critic_params, norm, obs, act):
+    def _q_all(self, critic_params, norm, obs, act):
+        """Q of every critic: (2, ...) with twin critics, else (...)."""
         x = norm(obs) if self.net.normalize_obs else obs
-        return self.critic.apply({"params": critic_params}, x, act)
+        apply = lambda p: self.critic.apply({"params": p}, x, act)  # noqa: E731
+        return jax.vmap(apply)(critic_params) if self.cfg.twin_critics else apply(critic_params)
 
-    def update(self, ts: TrainState, batch: Transition, spec: schedule.StageSpec, active):
-        """One critic + one actor gradient step (masked by the stage), soft targets."""
+    def _q(self, critic_params, norm, obs, act):
+        q = self._q_all(critic_params, norm, obs, act)
+        return q[0] if self.cfg.twin_critics else q
+
+    def update(self, ts: TrainState, batch: Transition, spec: schedule.StageSpec, active, key=None):
+        """One critic + one actor gradient step (masked by the stage), soft targets.
+        ``key`` draws the target-policy noise (needed when ``target_noise`` > 0)."""
         c = self.cfg
         next_a = self.policy(ts.actor_target, ts.norm, batch.next_obs)
-        q_next = self._q(ts.critic_target, ts.norm, batch.next_obs, next_a)
+        if c.target_noise > 0:
+            eps = jnp.clip(c.target_noise * jax.random.normal(key, next_a.shape),
+                           -c.target_noise_clip, c.target_noise_clip)
+            next_a = jnp.clip(next_a + eps, 0.0, 1.0)
+        q_next = self._q_all(ts.critic_target, ts.norm, batch.next_obs, next_a)
+        if c.twin_critics:
+            q_next = jnp.min(q_next, axis=0)
         target = batch.reward + c.gamma * (1.0 - batch.terminal) * q_next
         target = jax.lax.stop_gradient(target)
         # Broken transitions (replay.Transition.valid == 0) carry no weight.
         w = batch.valid / jnp.maximum(jnp.sum(batch.valid), 1.0)
 
         def critic_loss(p):
-            q = self._q(p, ts.norm, batch.obs, batch.action)
-            return jnp.sum(w * (q - target) ** 2), q
+            q = self._q_all(p, ts.norm, batch.obs, batch.action)
+            loss = jnp.sum(w * (q - target) ** 2)  # summed over twin critics
+            return loss, (q[0] if c.twin_critics else q)
 
         (c_loss, q), c_grad = jax.value_and_grad(critic_loss, has_aux=True)(ts.critic)
         c_upd, c_opt = self.critic_tx.update(c_grad, ts.critic_opt, ts.critic)
@@ -152,11 +175,18 @@ class DDPG:
 
         a_loss, a_grad = jax.value_and_grad(actor_loss)(ts.actor)
         a_upd, a_opt = self.actor_tx.update(a_grad, ts.actor_opt, ts.actor)
-        a_mask = schedule.actor_mask(ts.actor, spec, active)
+        # Delayed policy updates: the actor and the targets move on every policy_delay-th
+        # update only (always, at the default 1).
+        delayed = (ts.updates + 1) % c.policy_delay == 0
+        a_mask = jax.tree_util.tree_map(lambda m: m & delayed, schedule.actor_mask(ts.actor, spec, active))
         actor = schedule.keep_frozen(optax.apply_updates(ts.actor, a_upd), ts.actor, a_mask)
         actor_opt = schedule.keep_frozen_opt_state(a_opt, ts.actor_opt, a_mask, ts.actor)
 
-        soft = lambda t, o: optax.incremental_update(o, t, c.tau)  # noqa: E731
+        def soft(t, o):
+            if c.policy_delay == 1:
+                return optax.incremental_update(o, t, c.tau)
+            return jax.tree_util.tree_map(lambda new, old: jnp.where(delayed, new, old),
+                                          optax.incremental_update(o, t, c.tau), t)
         new = ts.replace(actor=actor, critic=critic, actor_target=soft(ts.actor_target, actor),
                          critic_target=soft(ts.critic_target, critic), actor_opt=actor_opt,
                          critic_opt=critic_opt, updates=ts.updates + 1)

@@ -133,15 +133,22 @@ def build(cfg, env=None, mesh=None):
         noise = jnp.where(done[:, None], 0.0, noise)
         can_update = (carry.buffer.size >= bs) & ~warm & learn
 
+        tgt_keys = None  # TD3's target-policy noise; the paper's DDPG draws nothing here
+        if cfg.ddpg.target_noise > 0:
+            key, k_tgt = jax.random.split(key)
+            tgt_keys = jax.random.split(k_tgt, U)
+
         def do_updates(ts):
-            def one(c, batch):
+            def one(c, xs):
                 ts, i, acc = c
+                batch, k = xs
                 active = schedule.active_policy(spec, carry.stage_updates + i, K)
-                ts, m = agent.update(ts, constrain_batch(batch), spec, active)
+                ts, m = agent.update(ts, constrain_batch(batch), spec, active, key=k)
                 return (ts, i + 1, jax.tree_util.tree_map(jnp.add, acc, m)), None
 
             zero = dict(critic_loss=jnp.zeros(()), actor_loss=jnp.zeros(()), q_mean=jnp.zeros(()))
-            (ts, _, acc), _ = jax.lax.scan(one, (ts, jnp.zeros((), jnp.int32), zero), batches)
+            (ts, _, acc), _ = jax.lax.scan(one, (ts, jnp.zeros((), jnp.int32), zero),
+                                           (batches, tgt_keys))
             return ts, acc
 
         def skip(ts):

@@ -221,6 +221,58 @@ def test_frozen_leaves_stay_bit_identical(agent_and_batch, stage, trainable):
         assert _same(ts0.critic, ts1.critic) and _same(cmu0, cmu1) and _same(cnu0, cnu1)
 
 
+def test_td3_options_twin_critics_target_noise_and_policy_delay():
+    """TD3's departures from DDPG: two critics on a leading axis (targets take the smaller
+    Q), target-policy noise drawn from the update's key, the actor and the targets moving
+    only on every policy_delay-th update."""
+    env = PointReach()
+    net = C.from_dict(NetworkConfig, dict(observer_sizes=[16], num_policies=2, policy_hidden=16,
+                                          coordinator_hidden=16, critic_sizes=[32], normalize_obs=False))
+    cfg = C.DDPGConfig(batch_size=16, twin_critics=True, target_noise=0.2, target_noise_clip=0.3,
+                       policy_delay=2, actor_lr=1e-2, critic_lr=1e-2)
+    agent = DDPG(cfg, net, env.obs_groups, env.observation_size, env.action_size)
+    ts0 = agent.init(jax.random.PRNGKey(0))
+    k = jax.random.split(jax.random.PRNGKey(1), 3)
+    B, n_obs, n_act = 16, env.observation_size, env.action_size
+    batch = replay.Transition(jax.random.normal(k[0], (B, n_obs)), jax.random.uniform(k[1], (B, n_act)),
+                              jnp.ones(B), jax.random.normal(k[2], (B, n_obs)), jnp.zeros(B), jnp.ones(B))
+    leaves = jax.tree_util.tree_leaves_with_path(ts0.critic)
+    assert leaves and all(leaf.shape[0] == 2 for _, leaf in leaves)  # two critics, stacked
+    kernels = [leaf for path, leaf in leaves if "kernel" in jax.tree_util.keystr(path)]
+    assert kernels and all(not np.array_equal(x[0], x[1]) for x in kernels)  # initialised apart
+    q_all = agent._q_all(ts0.critic, ts0.norm, batch.obs, batch.action)
+    assert q_all.shape == (2, B) and agent.q_value(ts0, batch.obs, batch.action).shape == (B,)
+    np.testing.assert_array_equal(agent.q_value(ts0, batch.obs, batch.action), q_all[0])
+    spec = schedule.StageSpec.from_config(StageConfig())
+    update = jax.jit(lambda ts, key: agent.update(ts, batch, spec, jnp.int32(-1), key=key)[0])
+    ts1 = update(ts0, jax.random.PRNGKey(2))
+    # update 1 of 2: the critics learn, the actor and both targets wait
+    assert _changed(ts0.critic, ts1.critic)
+    assert _same(ts0.actor, ts1.actor) and _same(ts0.actor_target, ts1.actor_target)
+    assert _same(ts0.critic_target, ts1.critic_target)
+    ts2 = update(ts1, jax.random.PRNGKey(3))
+    assert _changed(ts1.actor, ts2.actor) and _changed(ts1.actor_target, ts2.actor_target)
+    assert _changed(ts1.critic_target, ts2.critic_target)
+    # the target noise comes from the key
+    other = update(ts0, jax.random.PRNGKey(4))
+    assert not _same(ts1.critic, other.critic)
+    plain = DDPG(C.DDPGConfig(batch_size=16), net, env.obs_groups, n_obs, n_act)
+    p0 = plain.init(jax.random.PRNGKey(0))
+    pu = jax.jit(lambda ts, key: plain.update(ts, batch, spec, jnp.int32(-1), key=key)[0])
+    assert _same(pu(p0, jax.random.PRNGKey(2)), pu(p0, jax.random.PRNGKey(4)))  # DDPG draws nothing
+
+
+def test_td3_learns_the_toy_task(tmp_path):
+    cfg = toy_config(ddpg=dict(batch_size=128, buffer_size=20000, warmup_steps=1000, updates_per_step=1,
+                               actor_lr=1e-3, critic_lr=1e-3, noise_sigma=0.1, twin_critics=True,
+                               target_noise=0.1, policy_delay=2))
+    Trainer(cfg, tmp_path, env=PointReach(), progress=False, devices=1).run(checkpoint_every=1000)
+    with (tmp_path / "metrics.csv").open() as f:
+        rows = list(csv.DictReader(f))
+    last = [float(r["episode_return_mean"]) for r in rows[-3:] if r["episode_return_mean"]]
+    assert np.mean(last) > 40.0  # of a maximum of 50 per episode, as DDPG
+
+
 def test_active_policy_cycles():
     spec = schedule.StageSpec.from_config(StageConfig(cycle_policies=True, cycle_every=5))
     got = [int(schedule.active_policy(spec, jnp.int32(u), 8)) for u in (0, 4, 5, 39, 40, 41)]
