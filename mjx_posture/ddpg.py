@@ -147,6 +147,8 @@ class DDPG:
         c = self.cfg
         next_a = self.policy(ts.actor_target, ts.norm, batch.next_obs)
         if c.target_noise > 0:
+            if key is None:
+                raise ValueError("ddpg.target_noise > 0: update() needs a key for the target noise")
             eps = jnp.clip(c.target_noise * jax.random.normal(key, next_a.shape),
                            -c.target_noise_clip, c.target_noise_clip)
             next_a = jnp.clip(next_a + eps, 0.0, 1.0)
