@@ -4,7 +4,7 @@
 # on the run's last actor of every seed. Repo root, cp312 wheels in .whl/, OUT set, the
 # imitation run carried in (default runs/bc2).
 #   bash benchmarks/gpu_warmstart.sh RUN_DIR TRAIN_SECONDS [train args, e.g. --seeds 3]
-# latest (with 3 seeds' 4M-row replay, ~17 GB) is written only at the end, and stays on
+# latest (with the replay of every seed: GBs) is written only at the end, and stays on
 # the machine: an existing run there is resumed.
 RUN=${1:-runs/ws_gpu}; BUDGET=${2:-300}; shift 2
 CLONE=${CLONE:-runs/bc2:imitation}
