@@ -14,7 +14,7 @@ from pathlib import Path
 
 import numpy as np
 
-from mjx_posture.osim_kinematics import BODY_NAMES, COORDINATES, MUSCLE_NAMES
+from mjx_posture.model_facts import BODY_NAMES, COORDINATES, MUSCLE_NAMES
 
 TRANSLATIONS = ("pelvis_tx", "pelvis_ty", "pelvis_tz")
 

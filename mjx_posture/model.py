@@ -14,7 +14,7 @@ import mujoco
 import numpy as np
 from mujoco import mjx
 
-from mjx_posture.osim_kinematics import BODY_NAMES, COORDINATES, MUSCLE_NAMES
+from mjx_posture.model_facts import BODY_NAMES, COORDINATES, MUSCLE_NAMES
 
 ASSET = Path(__file__).parent / "assets" / "gait14dof22musc.xml"
 

@@ -3,7 +3,12 @@
 Every number here is a published model fact, typed in OpenSim's own frame and units
 (metres, kilograms, radians unless noted; X forward, Y up, Z right). Only the right
 leg is listed: the left leg is the mirror image (z -> -z), with identical muscle
-parameters and mirrored joint axes, exactly as in the published file.
+parameters and mirrored joint axes, exactly as in the published file. The names of
+both legs' bodies, coordinates and muscles, in the file's order, close the module.
+
+The runtime (model, muscle, contact, physics, env) reads this module; the offline
+tools in :mod:`mjx_posture.modeltools` write the MJCF from it and check it against
+OpenSim.
 
 Model credits (CC BY 3.0): Delp et al. 1990; Yamaguchi & Zajac 1989; Anderson & Pandy
 1999/2001; Thelen, Seth, Anderson, Delp (gait2392/2354); reduced by Seth/Anderson
@@ -165,3 +170,15 @@ CONTACT_SPHERES = {
     'toe2': ('toes', (0.02, -0.005, 0.026), 0.025),
 }
 HUNT_CROSSLEY = dict(stiffness=5e5, dissipation=1.0, friction=0.8, transition_velocity=0.1)
+
+# Names in the published file's order. Muscles: the right leg's, then the left's.
+SIDES = ("r", "l")
+MUSCLE_NAMES = tuple(f"{m}_{s}" for s in SIDES for m in MUSCLES)
+# BodySet order (ground excluded).
+BODY_NAMES = ("pelvis", "femur_r", "tibia_r", "talus_r", "calcn_r", "toes_r",
+              "femur_l", "tibia_l", "talus_l", "calcn_l", "toes_l", "torso", "head")
+# The 14 unlocked coordinates in OpenSim's CoordinateSet order.
+COORDINATES = ("pelvis_tilt", "pelvis_list", "pelvis_rotation", "pelvis_tx", "pelvis_ty",
+               "pelvis_tz", "hip_flexion_r", "hip_adduction_r", "knee_angle_r",
+               "ankle_angle_r", "hip_flexion_l", "hip_adduction_l", "knee_angle_l",
+               "ankle_angle_l")

@@ -33,7 +33,7 @@ import numpy as np
 from flax import struct
 
 from mjx_posture import model_facts as F
-from mjx_posture.osim_kinematics import MUSCLE_NAMES
+from mjx_posture.model_facts import MUSCLE_NAMES
 
 C = F.THELEN_COMMON
 _E3 = math.exp(3.0)

@@ -19,16 +19,9 @@ from typing import Mapping
 import numpy as np
 
 from mjx_posture import model_facts as F
+# The names are model facts (the runtime reads them there); they stay reachable here too.
+from mjx_posture.model_facts import BODY_NAMES, COORDINATES, MUSCLE_NAMES, SIDES
 
-SIDES = ("r", "l")
-MUSCLE_NAMES = tuple(f"{m}_{s}" for s in SIDES for m in F.MUSCLES)
-BODY_NAMES = ("pelvis", "femur_r", "tibia_r", "talus_r", "calcn_r", "toes_r",
-              "femur_l", "tibia_l", "talus_l", "calcn_l", "toes_l", "torso", "head")
-# The 14 unlocked coordinates in OpenSim's CoordinateSet order.
-COORDINATES = ("pelvis_tilt", "pelvis_list", "pelvis_rotation", "pelvis_tx", "pelvis_ty",
-               "pelvis_tz", "hip_flexion_r", "hip_adduction_r", "knee_angle_r",
-               "ankle_angle_r", "hip_flexion_l", "hip_adduction_l", "knee_angle_l",
-               "ankle_angle_l")
 DEFAULT_POSE = {c: 0.0 for c in COORDINATES} | {"pelvis_ty": F.DEFAULT_PELVIS_HEIGHT}
 
 

@@ -15,7 +15,7 @@ from pathlib import Path
 
 import numpy as np
 
-from mjx_posture.osim_kinematics import MUSCLE_NAMES
+from mjx_posture.model_facts import MUSCLE_NAMES
 
 
 def _plt():
