@@ -35,7 +35,7 @@ from pathlib import Path
 import numpy as np
 
 from mjx_posture import model_facts as F
-from mjx_posture import osim_kinematics as K
+from mjx_posture.modeltools import osim_kinematics as K
 
 ASSET = Path(__file__).parent / "assets" / "gait14dof22musc.xml"
 

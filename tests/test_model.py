@@ -9,7 +9,7 @@ import pytest
 from mjx_posture import build_model as B
 from mjx_posture import model as M
 from mjx_posture import model_facts as F
-from mjx_posture import osim_kinematics as K
+from mjx_posture.modeltools import osim_kinematics as K
 
 # Reference check numbers at the default pose (all q = 0, pelvis_ty 0.94, lumbar -5 deg),
 # computed from the published model (shared reference README, section 3.4): MTU length

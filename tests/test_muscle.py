@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 from mjx_posture import muscle as M
-from mjx_posture import osim_kinematics as K
+from mjx_posture.modeltools import osim_kinematics as K
 
 
 @pytest.fixture(scope="module", autouse=True)
