@@ -29,7 +29,7 @@ from pathlib import Path
 
 import numpy as np
 
-from mjx_posture import build_model as B
+from mjx_posture.modeltools import fit as B
 from mjx_posture import model_facts as F
 from mjx_posture.modeltools import osim_kinematics as K
 

@@ -6,9 +6,9 @@ import mujoco
 import numpy as np
 import pytest
 
-from mjx_posture import build_model as B
 from mjx_posture import model as M
 from mjx_posture import model_facts as F
+from mjx_posture.modeltools import build_model, fit
 from mjx_posture.modeltools import osim_kinematics as K
 
 # Reference check numbers at the default pose (all q = 0, pelvis_ty 0.94, lumbar -5 deg),
@@ -142,7 +142,7 @@ def test_moment_arms_over_random_poses(mj):
         ours = mj_moment_arms(m, d, q, coords)
         ref = K.moment_arms(q, coords)
         for i, mus in enumerate(K.MUSCLE_NAMES):
-            spans = B.spanned(mus[:-2])
+            spans = fit.spanned(mus[:-2])
             for j, c in enumerate(coords):
                 if c[:-2] in spans and c.endswith(mus[-1]):
                     errs.append(abs(ours[i, j] - ref[i, j]))
@@ -160,7 +160,7 @@ def test_mjcf_kinematics_equal_generator_model(mj):
         if trial < 3:
             q["knee_angle_r"] = q["knee_angle_l"] = 0.0
         set_pose(m, d, q)
-        approx = B.hinge_kinematics(q)
+        approx = fit.hinge_kinematics(q)
         exact = K.forward_kinematics(q)
         for b in K.BODY_NAMES:
             bid = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_BODY, b)
@@ -190,4 +190,4 @@ def test_sign_conventions(mj, side):
 
 @pytest.mark.slow
 def test_committed_mjcf_is_up_to_date():
-    assert B.main(["--check"]) == 0
+    assert build_model.main(["--check"]) == 0
