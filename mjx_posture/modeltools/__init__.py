@@ -13,5 +13,17 @@ The MJCF generator (``python -m mjx_posture.build_model``):
 - :mod:`.mjcf`: writes the MJCF text;
 - :mod:`.build_model`: the command line (write, ``--check``, ``--report``).
 
-- :mod:`.opensim_ref`: the real OpenSim (``validate`` extra, imported lazily).
+The validation against the real OpenSim (``python -m mjx_posture.validate``, the
+``validate`` extra; it writes ``docs/model_validation.md``):
+
+- :mod:`.opensim_ref`: OpenSim's model, queried and simulated as osim-rl does
+  (``opensim`` is imported lazily);
+- :mod:`.check_static`: mass and centre of mass, muscle paths, the muscle model;
+- :mod:`.check_dynamics`: forward simulations from the same start, and the fit of
+  MuJoCo's soft-contact parameters to them;
+- :mod:`.report`: the report's Markdown, figures and JSON, and its fixed prose;
+- :mod:`.validate`: the command line.
+
+``mjx_posture/build_model.py`` and ``mjx_posture/validate.py`` only forward to the
+command lines here, so that the documented ``python -m`` commands stay as they are.
 """

@@ -1,7 +1,7 @@
 """Reference simulations with the real OpenSim (PyPI ``opensim``), as osim-rl runs them.
 
-Used only by :mod:`mjx_posture.validate` (the ``validate`` extra); ``opensim`` is imported
-lazily so the package works without it. The model file is the published
+Used only by the validation (:mod:`.validate`, the ``validate`` extra); ``opensim`` is
+imported lazily so the package works without it. The model file is the published
 ``gait14dof22musc_20170320.osim``: pass ``--osim PATH`` or let :func:`fetch_osim` take it
 from the osim-rl source distribution on PyPI (it is never committed here).
 """

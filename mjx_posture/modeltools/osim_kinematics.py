@@ -5,8 +5,8 @@ computes for body poses and muscle paths: CustomJoint rotations (body-fixed sequ
 translations (in the parent frame), the knee's SimmSpline tibia translation, conditional
 path points (present only while their coordinate is inside a range) and moving path
 points (SimmSpline of the knee angle). It is what the MJCF generator fits its
-approximations to, and what the tests compare the MuJoCo model against; the validation
-tool (:mod:`mjx_posture.validate`) in turn checks this module against OpenSim itself.
+approximations to (:mod:`.fit`), and what the tests compare the MuJoCo model against; the
+validation (:mod:`.validate`) in turn checks the MJCF against OpenSim itself.
 
 Frames and units are OpenSim's: X forward, Y up, Z right; metres and radians.
 """
