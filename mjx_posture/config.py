@@ -3,20 +3,19 @@
 Every field has a docstring-style comment; unknown keys, wrong types and impossible
 values raise :class:`ConfigError` naming the field and what is allowed, before anything
 is compiled. Configs are never mutated after loading: derived sizes come from functions.
+
+This module is what a config is: the dataclasses, their defaults (every key the YAML
+files may set is documented here) and the range checks of :func:`validate`. Reading and
+writing configs (YAML files, ``--set`` overrides, :func:`from_dict`, :func:`to_dict`,
+:func:`replace`, :func:`load`, :func:`dump`) is :mod:`mjx_posture.config_io`, whose
+names this module re-exports: import them from ``mjx_posture.config``.
 """
 
 from __future__ import annotations
 
-import dataclasses
 import math
-import os
-import types
-import typing
 from dataclasses import dataclass
-from pathlib import Path
-from typing import Any, Literal, Mapping, Sequence
-
-import yaml
+from typing import Literal
 
 
 class ConfigError(ValueError):
@@ -73,56 +72,6 @@ def uniform(lo: float, hi: float) -> Dist:
 
 def normal(mean: float, std: float, clip=None) -> Dist:
     return Dist("normal", float(mean), float(std), None if clip is None else tuple(clip))
-
-
-def _parse_dist(value, where: str) -> Dist:
-    if isinstance(value, Dist):
-        return value
-    if isinstance(value, bool):
-        raise ConfigError(f"{where}: expected a number or a distribution, got {value!r}")
-    if isinstance(value, (int, float)):
-        return fixed(value)
-    if isinstance(value, Mapping):
-        keys = set(value)
-        kinds = keys & {"uniform", "normal", "choice", "fixed"}
-        extra = keys - {"uniform", "normal", "choice", "fixed", "clip"}
-        if len(kinds) != 1 or extra:
-            raise ConfigError(
-                f"{where}: a distribution is one of {{uniform: [lo, hi]}}, "
-                f"{{normal: [mean, std], clip: [lo, hi]}}, {{choice: [...]}} or a number; "
-                f"got keys {sorted(keys)}")
-        kind = kinds.pop()
-        arg = value[kind]
-        clip = value.get("clip")
-        if clip is not None:
-            clip = _pair(clip, f"{where}.clip")
-            if clip[0] > clip[1]:
-                raise ConfigError(f"{where}.clip: low {clip[0]} > high {clip[1]}")
-        if kind == "fixed":
-            return Dist("fixed", _num(arg, where), clip=clip)
-        if kind == "choice":
-            if not isinstance(arg, Sequence) or isinstance(arg, str) or not arg:
-                raise ConfigError(f"{where}.choice: expected a non-empty list of numbers")
-            return Dist("choice", clip=clip, values=tuple(_num(v, where) for v in arg))
-        lo, hi = _pair(arg, f"{where}.{kind}")
-        if kind == "uniform" and lo > hi:
-            raise ConfigError(f"{where}.uniform: low {lo} > high {hi}")
-        if kind == "normal" and hi < 0:
-            raise ConfigError(f"{where}.normal: std must be >= 0, got {hi}")
-        return Dist(kind, lo, hi, clip)
-    raise ConfigError(f"{where}: expected a number or a distribution, got {value!r}")
-
-
-def _num(v, where) -> float:
-    if isinstance(v, bool) or not isinstance(v, (int, float)):
-        raise ConfigError(f"{where}: expected a number, got {v!r}")
-    return float(v)
-
-
-def _pair(v, where) -> tuple[float, float]:
-    if not isinstance(v, Sequence) or isinstance(v, str) or len(v) != 2:
-        raise ConfigError(f"{where}: expected [low, high], got {v!r}")
-    return _num(v[0], where), _num(v[1], where)
 
 
 # -------------------------------------------------------------------- environment
@@ -258,101 +207,6 @@ class TrainConfig:
     matmul_precision: Literal["default", "high", "highest"] = "highest"
 
 
-# ------------------------------------------------------------------ (de)serialising
-def _type_name(tp) -> str:
-    return getattr(tp, "__name__", str(tp))
-
-
-def _coerce(value, tp, where: str):
-    """Check and convert ``value`` to the annotated type ``tp``."""
-    origin = typing.get_origin(tp)
-    if tp is Dist:
-        return _parse_dist(value, where)
-    if dataclasses.is_dataclass(tp):
-        if isinstance(value, tp):
-            return value
-        if not isinstance(value, Mapping):
-            raise ConfigError(f"{where}: expected a mapping of {_type_name(tp)} fields, got {value!r}")
-        return from_dict(tp, value, where)
-    if origin is Literal:
-        allowed = typing.get_args(tp)
-        if value not in allowed:
-            raise ConfigError(f"{where}: {value!r} is not one of {list(allowed)}")
-        return value
-    if origin in (types.UnionType, typing.Union):
-        args = typing.get_args(tp)
-        if value is None and type(None) in args:
-            return None
-        for a in args:
-            if a is type(None):
-                continue
-            try:
-                return _coerce(value, a, where)
-            except ConfigError:
-                pass
-        raise ConfigError(f"{where}: {value!r} does not fit {tp}")
-    if tp is bool:
-        if not isinstance(value, bool):
-            raise ConfigError(f"{where}: expected true/false, got {value!r}")
-        return value
-    if tp is int:
-        if isinstance(value, bool) or not isinstance(value, int):
-            if isinstance(value, float) and value.is_integer():
-                return int(value)
-            raise ConfigError(f"{where}: expected an integer, got {value!r}")
-        return value
-    if tp is float:
-        return _num(value, where)
-    if tp is str:
-        if not isinstance(value, str):
-            raise ConfigError(f"{where}: expected a string, got {value!r}")
-        return value
-    if tp is tuple or origin is tuple:
-        if isinstance(value, (str, bytes)) or not isinstance(value, Sequence):
-            raise ConfigError(f"{where}: expected a list, got {value!r}")
-        return tuple(value)
-    return value
-
-
-def _hints(cls):
-    return typing.get_type_hints(cls)
-
-
-def from_dict(cls, data: Mapping[str, Any], where: str = ""):
-    """Build dataclass ``cls`` from a mapping; unknown keys are errors."""
-    hints = _hints(cls)
-    names = [f.name for f in dataclasses.fields(cls)]
-    unknown = sorted(set(data) - set(names))
-    if unknown:
-        raise ConfigError(f"{where or cls.__name__}: unknown key(s) {unknown}; allowed: {names}")
-    kwargs = {}
-    for name in names:
-        if name not in data:
-            continue
-        sub = f"{where}.{name}" if where else name
-        if cls is TrainConfig and name == "stages":
-            seq = data[name]
-            if not isinstance(seq, Sequence) or isinstance(seq, str) or not seq:
-                raise ConfigError(f"{sub}: expected a non-empty list of stages")
-            kwargs[name] = tuple(_coerce(s, StageConfig, f"{sub}[{i}]") for i, s in enumerate(seq))
-        else:
-            kwargs[name] = _coerce(data[name], hints[name], sub)
-    obj = cls(**kwargs)
-    validate(obj, where)
-    return obj
-
-
-def to_dict(obj) -> Any:
-    """Plain-YAML view of a config (round-trips through :func:`from_dict`)."""
-    if isinstance(obj, Dist):
-        return obj.to_yaml()
-    if dataclasses.is_dataclass(obj):
-        return {f.name: to_dict(getattr(obj, f.name)) for f in dataclasses.fields(obj)}
-    if isinstance(obj, tuple):
-        return [to_dict(v) for v in obj]
-    return obj
-
-
 # ----------------------------------------------------------------------- validation
 def _check(cond: bool, where: str, msg: str):
     if not cond:
@@ -434,100 +288,13 @@ def validate(obj, where: str = "") -> None:
                f"must hold at least one batch of transitions (num_envs = {obj.num_envs})")
 
 
-def replace(obj, **changes):
-    """``dataclasses.replace`` with type coercion and validation of the result."""
-    hints = _hints(type(obj))
-    names = [f.name for f in dataclasses.fields(obj)]
-    unknown = sorted(set(changes) - set(names))
-    if unknown:
-        raise ConfigError(f"{type(obj).__name__}: unknown key(s) {unknown}; allowed: {names}")
-    coerced = {k: _coerce(v, hints[k], k) for k, v in changes.items()}
-    new = dataclasses.replace(obj, **coerced)
-    validate(new)
-    return new
-
-
-def apply_overrides(cfg, overrides: Sequence[str]):
-    """Apply ``key.sub=value`` strings (values parsed as YAML) to a config."""
-    data = to_dict(cfg)
-    for item in overrides:
-        if "=" not in item:
-            raise ConfigError(f"--set {item!r}: expected key=value (e.g. ddpg.batch_size=256)")
-        key, raw = item.split("=", 1)
-        value = yaml.safe_load(raw)
-        node = data
-        parts = key.strip().split(".")
-        for i, part in enumerate(parts[:-1]):
-            if isinstance(node, list):
-                try:
-                    node = node[int(part)]
-                    continue
-                except (ValueError, IndexError):
-                    raise ConfigError(f"--set {key}: {'.'.join(parts[:i + 1])} is a list; "
-                                      f"use an index 0..{len(node) - 1}") from None
-            if not isinstance(node, dict) or part not in node:
-                allowed = sorted(node) if isinstance(node, dict) else []
-                raise ConfigError(f"--set {key}: unknown key {'.'.join(parts[:i + 1])!r}; "
-                                  f"allowed: {allowed}")
-            node = node[part]
-        last = parts[-1]
-        if isinstance(node, list):
-            try:
-                node[int(last)] = value
-            except (ValueError, IndexError):
-                raise ConfigError(f"--set {key}: use an index 0..{len(node) - 1}") from None
-        else:
-            if not isinstance(node, dict) or last not in node:
-                allowed = sorted(node) if isinstance(node, dict) else []
-                raise ConfigError(f"--set {key}: unknown key {key!r}; allowed here: {allowed}")
-            node[last] = value
-    return from_dict(type(cfg), data)
-
-
-BUILTIN_CONFIGS = Path(__file__).resolve().parent / "configs"  # the repo's configs/, shipped
-
-
-def builtin_configs() -> list[str]:
-    """Names of the configs shipped with the package (``configs/*.yaml``)."""
-    return sorted(p.stem for p in BUILTIN_CONFIGS.glob("*.yaml"))
-
-
-def config_path(path: str | Path) -> Path:
-    """``path`` if it is a file; else the shipped config of that name (``smoke``,
-    ``smoke.yaml`` and ``configs/smoke.yaml`` all name it), so the README's commands
-    work from any directory after ``pip install``."""
-    path = Path(path)
-    if path.is_file():
-        return path
-    name = path.name if path.suffix in (".yaml", ".yml") else path.name + ".yaml"
-    shipped = BUILTIN_CONFIGS / name
-    if path.parent in (Path("."), Path("configs")) and shipped.is_file():
-        return shipped
-    raise ConfigError(f"config file {str(path)!r} does not exist; built-in configs: "
-                      f"{', '.join(builtin_configs()) or 'none'}")
-
-
-def load(path: str | Path, overrides: Sequence[str] = ()) -> TrainConfig:
-    """Load a TrainConfig from YAML (missing keys take defaults), then overrides.
-
-    ``path`` may name a shipped config (:func:`config_path`)."""
-    path = config_path(path)
-    data = yaml.safe_load(path.read_text()) or {}
-    if not isinstance(data, Mapping):
-        raise ConfigError(f"{path}: the top level must be a mapping of TrainConfig fields")
-    # Keys that earlier versions wrote into a run's config.yaml and that meant nothing:
-    # dropped, so that those runs still load for evaluation.
-    data = {k: v for k, v in data.items() if k not in RETIRED_KEYS}
-    cfg = from_dict(TrainConfig, data)
-    return apply_overrides(cfg, overrides) if overrides else cfg
-
-
-RETIRED_KEYS = ("eval_seeds",)  # unused by anything (evaluate has --seeds)
-
-
-def dump(cfg, path: str | Path) -> None:
-    """Write ``cfg`` as YAML atomically (a killed process leaves the old file or the new)."""
-    path = Path(path)
-    tmp = path.with_name(f".{path.name}.tmp")
-    tmp.write_text(yaml.safe_dump(to_dict(cfg), sort_keys=False))
-    os.replace(tmp, path)
+# ------------------------------------------------------------- reading and writing
+# The YAML / ``--set`` machinery, re-exported so that ``mjx_posture.config`` stays the one
+# import path for configs (``cfgmod.load``, ``C.from_dict``, ``C.ConfigError``, ...).
+# mjx_posture.config_io imports the dataclasses and validate() above, so this import
+# stays at the bottom, after them: config_io then finds them defined. It needs this
+# module to be imported first, which mjx_posture/__init__ guarantees (it imports
+# mjx_posture.env, which imports this module) before any submodule of the package runs.
+from mjx_posture.config_io import (  # noqa: E402,F401  (re-exported)
+    BUILTIN_CONFIGS, RETIRED_KEYS, apply_overrides, builtin_configs, config_path, dump,
+    from_dict, load, replace, to_dict)
