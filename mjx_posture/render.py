@@ -45,7 +45,7 @@ def make_renderer(model, height: int, width: int):
 
 def render_episode(ep: dict, out: Path, width: int = 640, height: int = 480, fps: int = 50,
                    camera: str = "track") -> Path:
-    """Write ``ep`` (from :func:`mjx_posture.evaluate.record_episode`) as an MP4."""
+    """Write ``ep`` (from :func:`mjx_posture.trials.record_episode`) as an MP4."""
     import imageio.v2 as imageio
     import mujoco
 
@@ -111,7 +111,7 @@ def main(argv=None):
 
     from mjx_posture import checkpoint as ck
     from mjx_posture.env import Scenario, make_env
-    from mjx_posture.evaluate import record_episode
+    from mjx_posture.trials import record_episode
 
     have = ck.available(args.run)
     if args.checkpoint not in have:

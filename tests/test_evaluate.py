@@ -13,8 +13,8 @@ import pytest
 from mjx_posture import checkpoint as ck
 from mjx_posture import export
 from mjx_posture.env import Scenario, make_env
-from mjx_posture.evaluate import (PAPER_TEST_SEEDS, Evaluator, TrialSet, build_trials,
-                                  markdown, record_episode, summarise, trial_key)
+from mjx_posture.trials import (PAPER_TEST_SEEDS, Evaluator, TrialSet, build_trials,
+                                markdown, record_episode, summarise, trial_key)
 from mjx_posture.model_facts import COORDINATES
 
 
