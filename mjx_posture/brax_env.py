@@ -31,7 +31,8 @@ try:
 except ImportError as e:  # pragma: no cover - exercised only without the extra
     raise ImportError("mjx_posture.brax_env needs Brax: pip install 'mjx_posture[brax]'") from e
 
-from mjx_posture.env import ACTION_SIZE, OBS_SIZE, make_env
+from mjx_posture.env import ACTION_SIZE, make_env
+from mjx_posture.observation import OBS_SIZE
 
 BEYOND_ANY_EPISODE = 1e6  # s: the wrapped env never truncates by itself
 

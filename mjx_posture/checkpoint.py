@@ -88,6 +88,7 @@ def load_policy(run_dir: Path, name: str = "best_median10"):
 
 def make_agent(cfg):
     from mjx_posture.ddpg import DDPG
-    from mjx_posture.env import ACTION_SIZE, OBS_GROUPS, OBS_SIZE
+    from mjx_posture.env import ACTION_SIZE
+    from mjx_posture.observation import OBS_GROUPS, OBS_SIZE
 
     return DDPG(cfg.ddpg, cfg.network, OBS_GROUPS, OBS_SIZE, ACTION_SIZE)

@@ -5,15 +5,10 @@
 :class:`EnvState` pytrees. One env step is ``control_dt`` (0.01 s) of simulation made of
 ``substeps`` physics steps with the excitations held constant, as in osim-rl.
 
-Observation (169 values, :data:`OBS_GROUPS`), OpenSim frame (X forward, Y up, Z right):
-
-* ``body_pos`` 42: origin of the 14 bodies of the OpenSim 3 BodySet (ground, then
-  pelvis, femur_r ... toes_l, torso, head) in ground;
-* ``body_rot`` 42: their body-fixed XYZ Euler angles in ground;
-* ``joint_pos`` / ``joint_vel`` / ``joint_acc`` 21 each: 7 joints x 3 coordinates
-  (ground_pelvis: tilt, list, rotation; hips: flexion, adduction, 0; knees and ankles:
-  angle, 0, 0); accelerations are those of the last physics step (0 after a reset);
-* ``activation`` 22: muscle activations, OpenSim muscle order.
+Observation: 169 values in six groups (:data:`OBS_GROUPS`), laid out and built by
+:mod:`mjx_posture.observation`. Each env's test conditions (drop height, floor
+inclination, noise levels) are a :class:`Scenario` (:mod:`mjx_posture.scenario`),
+sampled from the config by ``reset`` or given to ``reset_with``.
 
 Perception noise (Gaussian, per-env sigma) is added to the whole observation; actuation
 noise to the excitations before they are clipped to [0, 1].
@@ -54,24 +49,16 @@ from mjx_posture import config as cfgmod
 from mjx_posture import contact as hc
 from mjx_posture import model as modelmod
 from mjx_posture import muscle as mus
+from mjx_posture import observation as obsmod
 from mjx_posture import physics
-from mjx_posture.config import Dist, EnvConfig
+from mjx_posture.config import EnvConfig
 from mjx_posture.model_facts import GRAVITY
+# The observation's layout and the per-env scenario have modules of their own; all their
+# public names stay importable from here too (``from mjx_posture.env import Scenario``);
+# OBS_GROUP_SIZES, euler_xyz and sample_dist only for that.
+from mjx_posture.observation import OBS_GROUP_SIZES, OBS_GROUPS, OBS_SIZE, euler_xyz  # noqa: F401
+from mjx_posture.scenario import Scenario, floor_quat, sample_dist, sample_scenario  # noqa: F401
 
-OBS_GROUP_SIZES = (("body_pos", 42), ("body_rot", 42), ("joint_pos", 21), ("joint_vel", 21),
-                   ("joint_acc", 21), ("activation", 22))
-
-
-def _slices(sizes):
-    out, start = {}, 0
-    for name, n in sizes:
-        out[name] = slice(start, start + n)
-        start += n
-    return out
-
-
-OBS_GROUPS: dict[str, slice] = _slices(OBS_GROUP_SIZES)
-OBS_SIZE = 169
 ACTION_SIZE = 22
 # Eq. (2)'s penalty terms by name, in the paper's order: sum(m^2), (H - H0)^2, the left
 # and right foot shares, and the missing double support (1 - R_GRF). Each is logged as
@@ -87,28 +74,6 @@ IMPLAUSIBLE = dict(
     pelvis_height_max=3.0,  # m
     pelvis_height_min=-1.0,  # m (only the feet touch the floor: a fall sinks through it)
 )
-# MuJoCo (x fwd, y left, z up) -> OpenSim (x fwd, y up, z right): v_os = T.T @ v_mj.
-_T = np.array([[1.0, 0.0, 0.0], [0.0, 0.0, -1.0], [0.0, 1.0, 0.0]])
-
-
-@struct.dataclass
-class Scenario:
-    """Per-env test conditions, sampled at reset (angles in radians)."""
-
-    drop_height: jax.Array  # m above the default pelvis height
-    incline_forward: jax.Array
-    incline_lateral: jax.Array
-    obs_sigma: jax.Array
-    act_sigma: jax.Array
-    time_limit: jax.Array  # s; the episode is truncated after this much simulated time
-
-    @classmethod
-    def make(cls, drop_height=0.0, incline_forward=0.0, incline_lateral=0.0, obs_sigma=0.0,
-             act_sigma=0.0, time_limit=10.0, shape=()):
-        """Scenario from plain numbers (radians), broadcast to ``shape`` (e.g. (num_envs,))."""
-        f = lambda v: jnp.broadcast_to(jnp.asarray(v, jnp.float32), shape)  # noqa: E731
-        return cls(f(drop_height), f(incline_forward), f(incline_lateral), f(obs_sigma),
-                   f(act_sigma), f(time_limit))
 
 
 @struct.dataclass
@@ -121,39 +86,6 @@ class EnvState:
     done: jax.Array  # () 1.0 when the episode ended at this step (fall or time limit)
     metrics: dict = struct.field(default_factory=dict)
     info: dict = struct.field(default_factory=dict)
-
-
-def sample_dist(d: Dist, key) -> jax.Array:
-    """Sample a :class:`~mjx_posture.config.Dist` (static) with a JAX key."""
-    if d.kind == "fixed":
-        x = jnp.asarray(d.a, jnp.float32)
-    elif d.kind == "uniform":
-        x = jax.random.uniform(key, (), jnp.float32, d.a, d.b)
-    elif d.kind == "normal":
-        x = d.a + d.b * jax.random.normal(key, (), jnp.float32)
-    else:
-        x = jax.random.choice(key, jnp.asarray(d.values, jnp.float32))
-    if d.clip is not None:
-        x = jnp.clip(x, d.clip[0], d.clip[1])
-    return x
-
-
-def floor_quat(forward, lateral):
-    """Quaternion of the floor plane: pitch by -forward about Y (toes up), then roll."""
-    qy = jnp.stack([jnp.cos(-forward / 2), 0.0 * forward, jnp.sin(-forward / 2), 0.0 * forward])
-    qx = jnp.stack([jnp.cos(lateral / 2), jnp.sin(lateral / 2), 0.0 * lateral, 0.0 * lateral])
-    w1, x1, y1, z1 = qx
-    w2, x2, y2, z2 = qy
-    return jnp.stack([w1 * w2 - x1 * x2 - y1 * y2 - z1 * z2, w1 * x2 + x1 * w2 + y1 * z2 - z1 * y2,
-                      w1 * y2 - x1 * z2 + y1 * w2 + z1 * x2, w1 * z2 + x1 * y2 - y1 * x2 + z1 * w2])
-
-
-def euler_xyz(R):
-    """Body-fixed XYZ Euler angles of rotation matrices (..., 3, 3): R = Rx Ry Rz."""
-    b = jnp.arcsin(jnp.clip(R[..., 0, 2], -1.0, 1.0))
-    a = jnp.arctan2(-R[..., 1, 2], R[..., 2, 2])
-    c = jnp.arctan2(-R[..., 0, 1], R[..., 0, 0])
-    return jnp.stack([a, b, c], axis=-1)
 
 
 class PostureEnv:
@@ -182,25 +114,9 @@ class PostureEnv:
         self.step = jax.jit(self._step)
 
     # ----------------------------------------------------------------- observation
-    def _body_obs(self, xpos, xmat):
-        ids = self.info.obs_body_ids
-        T = jnp.asarray(_T, jnp.float32)
-        pos = jnp.asarray(xpos)[ids] @ T  # (13, 3) rows: T.T @ v
-        rot = jnp.einsum("ji,bjk,kl->bil", T, jnp.asarray(xmat)[ids].reshape(-1, 3, 3), T)
-        ground = jnp.zeros((1, 3), jnp.float32)
-        return (jnp.concatenate([ground, pos]).reshape(-1),
-                jnp.concatenate([ground, euler_xyz(rot)]).reshape(-1))
-
-    def _joint_obs(self, v):
-        dofs = self.info.obs_joint_dofs
-        padded = jnp.concatenate([jnp.asarray(v, jnp.float32), jnp.zeros((1,), jnp.float32)])
-        return padded[jnp.where(dofs < 0, v.shape[0], dofs)].reshape(-1)
-
     def observe(self, d: mjx.Data, qacc, activation):
         """Noise-free 169-vector from kinematics-consistent data ``d``."""
-        pos, rot = self._body_obs(d.xpos, d.xmat)
-        return jnp.concatenate([pos, rot, self._joint_obs(d.qpos), self._joint_obs(d.qvel),
-                                self._joint_obs(qacc), activation]).astype(jnp.float32)
+        return obsmod.observe(self.info, d, qacc, activation)
 
     # ----------------------------------------------------------------------- reset
     def _make_template(self):
@@ -227,16 +143,7 @@ class PostureEnv:
                     lift=jnp.asarray(lift))
 
     def sample_scenario(self, key) -> Scenario:
-        c = self.config
-        k = jax.random.split(key, 5)
-        return Scenario(
-            drop_height=sample_dist(c.drop_height, k[0]),
-            incline_forward=jnp.deg2rad(sample_dist(c.incline_forward_deg, k[1])),
-            incline_lateral=jnp.deg2rad(sample_dist(c.incline_lateral_deg, k[2])),
-            obs_sigma=sample_dist(c.obs_noise, k[3]),
-            act_sigma=sample_dist(c.act_noise, k[4]),
-            time_limit=jnp.asarray(c.time_limit, jnp.float32),
-        )
+        return sample_scenario(self.config, key)
 
     def start_height(self, sc: Scenario):
         """Pelvis height above the default at reset: drop height + incline offset."""

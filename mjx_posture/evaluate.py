@@ -94,7 +94,8 @@ def evaluate_run(run: Path, checkpoint: str, protocols, args, label_prefix: str)
     import jax
     import jax.numpy as jnp
 
-    from mjx_posture.env import Scenario, make_env
+    from mjx_posture.env import make_env
+    from mjx_posture.scenario import Scenario
 
     agent, actors, norm, env_cfg, train_seed, meta = load_agent(run, checkpoint)
     env = make_env(env_cfg, time_limit=args.horizon)

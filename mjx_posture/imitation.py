@@ -110,7 +110,8 @@ def main(argv=None):
     from mjx_posture import config as cfgmod
     from mjx_posture import controllers
     from mjx_posture.ddpg import Normalizer
-    from mjx_posture.env import OBS_SIZE, make_env
+    from mjx_posture.env import make_env
+    from mjx_posture.observation import OBS_SIZE
 
     for name, v, lo in (("--envs", args.envs, 1), ("--rounds", args.rounds, 1),
                         ("--fit-steps", args.fit_steps, 1), ("--batch", args.batch, 1)):

@@ -144,7 +144,8 @@ def make_networks(cfg: dict):
     from brax.training import types
     from brax.training.acme import running_statistics
 
-    from mjx_posture.env import ACTION_SIZE, OBS_SIZE
+    from mjx_posture.env import ACTION_SIZE
+    from mjx_posture.observation import OBS_SIZE
 
     pre = (running_statistics.normalize if cfg["ppo"].get("normalize_observations", False)
            else types.identity_observation_preprocessor)

@@ -50,7 +50,7 @@ def render_episode(ep: dict, out: Path, width: int = 640, height: int = 480, fps
     import mujoco
 
     from mjx_posture import model as modelmod
-    from mjx_posture.env import floor_quat
+    from mjx_posture.scenario import floor_quat
 
     m = modelmod.load_mj_model()
     d = mujoco.MjData(m)
@@ -110,7 +110,8 @@ def main(argv=None):
     import jax.numpy as jnp
 
     from mjx_posture import checkpoint as ck
-    from mjx_posture.env import Scenario, make_env
+    from mjx_posture.env import make_env
+    from mjx_posture.scenario import Scenario
     from mjx_posture.trials import record_episode
 
     have = ck.available(args.run)

@@ -104,7 +104,7 @@ class Evaluator:
 
         from mjx_posture import devices as dv
         from mjx_posture import episodes
-        from mjx_posture.env import Scenario
+        from mjx_posture.scenario import Scenario
 
         block = block or default_block()
         mesh = dv.mesh(devices, **{"--block": block})
@@ -134,7 +134,7 @@ class Evaluator:
         of the simulation, not standing time, and :func:`summarise` keeps them apart."""
         import jax.numpy as jnp
 
-        from mjx_posture.env import Scenario
+        from mjx_posture.scenario import Scenario
 
         n = len(tests)
         out, broken = np.zeros(n), np.zeros(n, int)
@@ -163,7 +163,7 @@ def record_episode(env, agent, actor, norm, scenario, key, steps: int):
     import jax
     import jax.numpy as jnp
 
-    from mjx_posture.env import OBS_GROUPS
+    from mjx_posture.observation import OBS_GROUPS
 
     @jax.jit
     def run(actor, norm, key):
