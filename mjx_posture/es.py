@@ -32,9 +32,7 @@ with a leading seed axis when ``--seeds`` > 1; rewritten atomically every genera
 from __future__ import annotations
 
 import argparse
-import csv
 import json
-import os
 import sys
 import time
 from pathlib import Path
@@ -199,6 +197,7 @@ def main(argv=None):
     from mjx_posture import learner_state as ls
     from mjx_posture import controllers
     from mjx_posture.controllers import LinearFeedback
+    from mjx_posture.csvlog import CsvLog
     from mjx_posture.env import make_env
 
     lo, hi = args.drop
@@ -216,7 +215,7 @@ def main(argv=None):
     out.mkdir(parents=True, exist_ok=True)
     seeds = [args.seed + i for i in range(args.seeds)]
     state = es.init_seeds(seeds, horizon=args.seconds_start)
-    csv_path = out / "es.csv"
+    log = CsvLog(out / "es.csv", CSV_FIELDS)
     if args.resume:
         try:
             tree, meta = ck.load(out, "latest")
@@ -229,12 +228,11 @@ def main(argv=None):
         except (ck.CheckpointError, ls.LayoutError) as e:
             raise SystemExit(f"--resume: {e}") from None
         done = int(state.generation[0])
-        rows = list(csv.DictReader(csv_path.open())) if csv_path.is_file() else []
-        _write_csv(csv_path, [r for r in rows if int(r["generation"]) <= done])
+        log.start(resume=True, keep=lambda r: int(r["generation"]) <= done)
     else:
         if (out / "checkpoints").is_dir() and any((out / "checkpoints").iterdir()):
             raise SystemExit(f"{out} already holds an ES run; use --resume or another --out")
-        _write_csv(csv_path, [])
+        log.start()
     (out / "es.json").write_text(json.dumps({k: str(v) if isinstance(v, Path) else v
                                              for k, v in vars(args).items()}, indent=1))
     print(f"OpenES: {es.dim} parameters, {args.seeds} seed(s) x {args.popsize} members x "
@@ -254,8 +252,7 @@ def main(argv=None):
             row["broken"], row["env_steps"] = int(stats["broken"][i]), int(stats["env_steps"][i])
             row["env_steps_per_s"] = per_s
             rows.append(row)
-        with csv_path.open("a", newline="") as f:
-            csv.DictWriter(f, CSV_FIELDS).writerows(rows)
+        log.append(rows)
         print(f"gen {g}: horizon {_each(rows, 'horizon_s', '{:.2f}')} s, "
               f"fitness mean {_each(rows, 'fitness_mean')} s, max {_each(rows, 'fitness_max')} s, "
               f"centre {_each(rows, 'centre_fitness')} s, broken {_each(rows, 'broken', '{}')}, "
@@ -281,15 +278,6 @@ def _each(rows, key, fmt="{:.3f}"):
     """One seed's value, or every seed's in brackets."""
     v = [fmt.format(r[key]) for r in rows]
     return v[0] if len(v) == 1 else "[" + " ".join(v) + "]"
-
-
-def _write_csv(path: Path, rows):
-    tmp = path.with_name(f".{path.name}.tmp")
-    with tmp.open("w", newline="") as f:
-        w = csv.DictWriter(f, CSV_FIELDS)
-        w.writeheader()
-        w.writerows(rows)
-    os.replace(tmp, path)
 
 
 if __name__ == "__main__":

@@ -21,7 +21,6 @@ fit loss, the falls and broken states of the round's rollout, whose policy it na
 from __future__ import annotations
 
 import argparse
-import csv
 import sys
 import time
 from pathlib import Path
@@ -109,6 +108,7 @@ def main(argv=None):
     from mjx_posture import checkpoint as ck
     from mjx_posture import config as cfgmod
     from mjx_posture import controllers
+    from mjx_posture.csvlog import CsvLog
     from mjx_posture.ddpg import Normalizer
     from mjx_posture.env import make_env
     from mjx_posture.observation import OBS_SIZE
@@ -144,8 +144,7 @@ def main(argv=None):
     label = jax.jit(lambda o: teacher.policy(t_params, None, o))
     fit = make_fit(agent, args.batch, args.lr)
     obs_all, w_all, label_all = [], [], []
-    with (out / "imitation.csv").open("w", newline="") as f:
-        csv.DictWriter(f, CSV_FIELDS).writeheader()
+    log = CsvLog(out / "imitation.csv", CSV_FIELDS).start()
     for r in range(args.rounds):
         t0 = time.perf_counter()
         key, k_roll, k_fit = jax.random.split(key, 3)
@@ -163,8 +162,7 @@ def main(argv=None):
                    states=int(np.sum(np.asarray(weight) > 0)), broken_states=int(np.sum(~np.asarray(valid))),
                    falls=int(np.sum(np.asarray(fell))), env_seconds=round(args.envs * steps * env.dt, 2),
                    fit_loss=float(loss), wall_s=round(time.perf_counter() - t0, 2))
-        with (out / "imitation.csv").open("a", newline="") as f:
-            csv.DictWriter(f, CSV_FIELDS).writerow(row)
+        log.append([row])
         print(f"round {r} ({row['rollout_by']}): {row['falls']} falls in {row['env_seconds']:g} env-seconds, "
               f"{row['broken_states']} broken states; fit on {row['states']} states, loss "
               f"{row['fit_loss']:.2e}, {row['wall_s']:.0f} s", file=sys.stderr, flush=True)

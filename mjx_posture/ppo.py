@@ -23,7 +23,6 @@ from __future__ import annotations
 
 import argparse
 import contextlib
-import csv
 import inspect
 import json
 import os
@@ -33,6 +32,8 @@ import time
 from pathlib import Path
 
 import yaml
+
+from mjx_posture.csvlog import CsvLog
 
 SECTIONS = ("env", "network", "ppo")
 CSV_FIELDS = ("env_steps", "wall_s", "episode_reward", "episode_standing_s", "episode_fell",
@@ -235,10 +236,7 @@ def main(argv=None):
     except (ConfigError, TypeError, ValueError) as e:
         raise SystemExit(f"config section 'env': {e}") from None
     (out / "ppo.json").write_text(json.dumps(dict(config=cfg, seed=args.seed), indent=1))
-    csv_path = out / "progress.csv"
-    if not args.resume or not csv_path.is_file():
-        with csv_path.open("w", newline="") as f:
-            csv.DictWriter(f, CSV_FIELDS).writeheader()
+    log = CsvLog(out / "progress.csv", CSV_FIELDS).start(resume=args.resume)
     t0 = time.perf_counter()
 
     def progress(step, metrics):
@@ -249,8 +247,7 @@ def main(argv=None):
                    episode_broken=float(metrics.get("eval/episode_broken", float("nan"))),
                    episode_length=float(metrics.get("eval/avg_episode_length", float("nan"))),
                    sps=float(metrics.get("training/sps", float("nan"))))
-        with csv_path.open("a", newline="") as f:
-            csv.DictWriter(f, CSV_FIELDS).writerow(row)
+        log.append([row])
         print(f"ppo: {row['env_steps']} env steps, standing {row['episode_standing_s']:.2f} s/episode, "
               f"broken {row['episode_broken']:.3f}/episode, {row['wall_s']:.0f} s", file=sys.stderr, flush=True)
         if row["episode_broken"] > 0:

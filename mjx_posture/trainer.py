@@ -4,7 +4,6 @@ resumes a killed run (see :mod:`mjx_posture.train` for the command line)."""
 
 from __future__ import annotations
 
-import csv
 import sys
 import time
 from pathlib import Path
@@ -190,16 +189,16 @@ class Trainer(TrainerCheckpoints):
         import jax
 
         from mjx_posture import config as cfgmod
+        from mjx_posture.csvlog import CsvLog
 
         self.out.mkdir(parents=True, exist_ok=True)
-        metrics_path = self.out / "metrics.csv"
+        log = CsvLog(self.out / "metrics.csv", self.fields)
         carry = self._init(self._keys)
         if resume:
             carry = self.restore_latest(carry)
-            self._truncate_metrics(metrics_path)
+            log.start(resume=True, keep=lambda r: int(r["chunk"]) <= self.chunk_index)
         else:
-            with metrics_path.open("w", newline="") as f:
-                csv.DictWriter(f, self.fields).writeheader()
+            log.start()
             first = self.cfg.stages[0].init_from  # a warm start (validated: RUN:NAME)
             if first:
                 for s in range(self.cfg.num_seeds):
@@ -238,10 +237,7 @@ class Trainer(TrainerCheckpoints):
             d_steps = (np.asarray(stats["iterations"]).sum() - d_iters0) * self.cfg.num_envs
             d_upd = np.asarray(stats["total_updates"]).sum() - d_upd0
             rows = self.metric_rows(stats, wall, d_steps, d_upd)
-            with metrics_path.open("a", newline="") as f:
-                w = csv.DictWriter(f, self.fields)
-                for r in rows:
-                    w.writerow(r)
+            log.append(rows)
             self.save_bests(carry, stats)
             if bar is not None:
                 bar.n = round(100.0 * self.progress_fraction(stats), 2)
@@ -262,17 +258,6 @@ class Trainer(TrainerCheckpoints):
             bar.close()
         return carry
 
-    def _truncate_metrics(self, path: Path):
-        """Drop rows written after the checkpoint we resume from."""
-        if not path.is_file():
-            return
-        with path.open() as f:
-            rows = list(csv.DictReader(f))
-        keep = [r for r in rows if int(r["chunk"]) <= self.chunk_index]
-        with path.open("w", newline="") as f:
-            w = csv.DictWriter(f, self.fields)
-            w.writeheader()
-            w.writerows(keep)
 
 
 def _progress(enabled):
