@@ -32,6 +32,23 @@ HORIZON = 300  # control steps (3 s): the longest shared batched rollout
 CHUNK = 100  # control steps per compiled call of the shared batched rollout
 
 
+# Process-wide JAX options that entry points set (``train.main`` -> ``setup_jax``: the
+# matmul precision and the compilation cache). The precision is part of every jit cache
+# key: leaked out of a CLI test, it made every later test compile its shared functions
+# again.
+_JAX_OPTIONS = ("jax_default_matmul_precision", "jax_compilation_cache_dir",
+                "jax_persistent_cache_min_compile_time_secs")
+
+
+@pytest.fixture(autouse=True)
+def _restore_jax_options():
+    before = {k: getattr(jax.config, k) for k in _JAX_OPTIONS}
+    yield
+    for k, v in before.items():
+        if getattr(jax.config, k) != v:
+            jax.config.update(k, v)
+
+
 def gpu_available() -> bool:
     return any(d.platform == "gpu" for d in jax.devices())
 
