@@ -68,10 +68,19 @@ def env():
     return make_env()
 
 
+def strong(x):
+    """``x`` as an array that is not weakly typed. ``jnp.full(22, 0.05)`` (a Python float
+    fill) is weakly typed and ``jnp.zeros(22)`` is not: to ``jit`` they are two argument
+    types, and the second one compiles the whole physics step again (same values)."""
+    x = jnp.asarray(x)
+    return jnp.asarray(x, x.dtype)
+
+
 @pytest.fixture(scope="session")
 def step1(env):
-    """``env.step`` for one env, compiled once for the tests that step single states."""
-    return jax.jit(env.step)
+    """``env.step`` (already jitted) for one env, compiled once for the tests that step
+    single states: actions of any weak type hit the same compiled step."""
+    return lambda state, action: env.step(state, strong(action))
 
 
 @pytest.fixture(scope="session")
@@ -98,6 +107,7 @@ def batched(env):
 
     def rollout(states, actions):
         assert actions.shape[0] % CHUNK == 0, actions.shape
+        actions = strong(actions)  # jnp.full(..., 0.05) or jnp.zeros(...): one compile
         recs = []
         for i in range(0, actions.shape[0], CHUNK):
             states, rec = chunk(states, actions[i:i + CHUNK])

@@ -71,10 +71,10 @@ def test_reward_equals_paper_equations(env):
         assert float(both) == R_grf
 
 
-def test_observation_matches_mujoco_kinematics(env):
+def test_observation_matches_mujoco_kinematics(env, step1):
     s = env.reset_with(jax.random.PRNGKey(1), Scenario.make(drop_height=0.03))
     for _ in range(3):
-        s = env.step(s, jnp.full(22, 0.2))
+        s = step1(s, jnp.full(22, 0.2))
     m = env.mj_model
     d = mujoco.MjData(m)
     d.qpos[:] = np.asarray(s.data.qpos)
