@@ -27,11 +27,26 @@ def policy(smoke_run):
     return env, agent, pick(actors), pick(norm)
 
 
+# The recorded example episode: a 2 cm drop for 3 s, as ``evaluate --episode-seconds 3``
+# and ``render --seconds 3`` record it. record_episode compiles the scenario and length
+# into its program: with one scenario every recording here is one compiled program
+# (loaded from the compilation cache after the first).
+EPISODE_DROP, EPISODE_SECONDS = 0.02, 3.0
+
+
+def episode_scenario():
+    return Scenario.make(drop_height=EPISODE_DROP, time_limit=EPISODE_SECONDS)
+
+
+def record(policy, key):
+    env, agent, actor, norm = policy
+    return record_episode(env, agent, actor, norm, episode_scenario(), key,
+                          int(round(EPISODE_SECONDS / env.dt)))
+
+
 @pytest.fixture(scope="module")
 def episode(policy):
-    env, agent, actor, norm = policy
-    sc = Scenario.make(drop_height=0.02, time_limit=5.0)
-    return record_episode(env, agent, actor, norm, sc, jax.random.PRNGKey(PAPER_TEST_SEEDS[0]), 300)
+    return record(policy, jax.random.PRNGKey(PAPER_TEST_SEEDS[0]))
 
 
 def subset(ts: TrialSet, idx) -> TrialSet:
@@ -59,6 +74,9 @@ def test_standing_duration_exact_and_batch_independent(policy, episode):
     env, agent, actor, norm = policy
     ev = Evaluator(env, agent, horizon=5.0)  # CPU default: one test per block
     tests = build_trials(["drop", "incline"], 1, (10638,))
+    i = 2  # the 2-3 cm bin, dropped from exactly 2 cm: the recorded episode's scenario
+    assert tests.protocol[i] == "drop" and EPISODE_DROP <= tests.drop[i] < EPISODE_DROP + 0.01
+    tests.drop[i] = EPISODE_DROP
     st, broken = ev.standing_times(actor, norm, tests)
     assert np.all(broken == 0)
     # Exact multiples of the control step.
@@ -67,12 +85,9 @@ def test_standing_duration_exact_and_batch_independent(policy, episode):
     idx = np.array([7, 2, 13, 0])
     np.testing.assert_array_equal(ev.standing_times(actor, norm, subset(tests, idx))[0], st[idx])
     # It is the step at which the body first fell (pelvis below 0.6 m, or rolled past
-    # termination_roll_deg) in the recorded episode.
-    i = 2
-    sc = Scenario.make(drop_height=tests.drop[i], incline_forward=tests.incline_forward[i],
-                       incline_lateral=tests.incline_lateral[i], time_limit=5.0)
-    ep = record_episode(env, agent, actor, norm, sc,
-                        trial_key(tests.protocol[i], tests.condition[i], tests.seed[i], tests.draw[i]), 500)
+    # termination_roll_deg) in the recorded episode (of test i's key, falling within its
+    # EPISODE_SECONDS).
+    ep = record(policy, trial_key(tests.protocol[i], tests.condition[i], tests.seed[i], tests.draw[i]))
     assert ep["fell"]
     assert ep["time"][-1] == pytest.approx(st[i], abs=1e-6)
     h, roll = ep["pelvis_height"], np.rad2deg(ep["pelvis_roll"])
@@ -170,11 +185,11 @@ def test_evaluate_and_render_cli(smoke_run, tmp_path):
 
     run, _ = smoke_run
     out = tmp_path / "eval"
-    # Horizon 5 s and a 3 s episode: the same compiled functions as the fixtures above
-    # (loaded from the compilation cache instead of compiled again).
+    # Horizon 5 s and the 3 s episode: the same compiled functions as the fixtures above
+    # (loaded from the compilation cache instead of compiled again), render's too.
     assert evaluate.main(["--run", str(run), "--protocol", "all", "--horizon", "5",
-                          "--per-condition", "1", "--seeds", "10638", "--episode-seconds", "3",
-                          "--out", str(out)]) == 0
+                          "--per-condition", "1", "--seeds", "10638", "--episode-seconds",
+                          str(EPISODE_SECONDS), "--out", str(out)]) == 0
     res = json.loads((out / "results.json").read_text())
     agent = next(iter(res))
     assert set(res[agent]["protocols"]) == {"drop", "noise", "incline", "oblique"}
@@ -186,8 +201,8 @@ def test_evaluate_and_render_cli(smoke_run, tmp_path):
         assert (out / fig).stat().st_size > 5000, fig
     assert (out / f"{agent}_episode.mot").is_file() and (out / f"{agent}_episode.npz").is_file()
     video = tmp_path / "v.mp4"
-    assert render.main(["--run", str(run), "--seconds", "0.4", "--width", "160", "--height",
-                        "120", "--out", str(video)]) == 0
+    assert render.main(["--run", str(run), "--drop", str(EPISODE_DROP), "--seconds", str(EPISODE_SECONDS),
+                        "--width", "160", "--height", "120", "--out", str(video)]) == 0
     import imageio.v2 as imageio
 
     reader = imageio.get_reader(video)
