@@ -32,6 +32,26 @@ def toy_config(**kw):
     return C.from_dict(C.TrainConfig, base)
 
 
+# The short runs below. A Trainer compiles its training chunk once per config (~25 s on
+# 2 cores; the stages are data, not part of the program), so tests of one config share
+# that program through the compilation cache instead of compiling it again.
+SMALL_NETWORK = dict(observer_sizes=[32, 32], num_policies=2, policy_hidden=64,
+                     coordinator_hidden=32, critic_sizes=[64, 64])
+SMALL_DDPG = dict(batch_size=32, buffer_size=4000, warmup_steps=16, updates_per_step=1,
+                  actor_lr=1e-3, critic_lr=1e-3, noise_sigma=0.1)
+# Sharded over 4 devices (test_sharding) and one: several updates per step.
+SHARDED = dict(num_envs=16, chunk_steps=50, ddpg=dict(
+    batch_size=64, buffer_size=8000, warmup_steps=200, updates_per_step=2, actor_lr=1e-3,
+    critic_lr=1e-3, noise_sigma=0.1))
+
+
+def short_config(num_seeds=1, normalize_obs=True, **kw):
+    """A few chunks of 40 iterations of 8 envs, updates from the third iteration on."""
+    return toy_config(num_seeds=num_seeds, num_envs=8, chunk_steps=40,
+                      network=dict(SMALL_NETWORK, normalize_obs=normalize_obs), ddpg=SMALL_DDPG,
+                      **kw)
+
+
 # ------------------------------------------------------------------------ networks
 @pytest.mark.parametrize("per_muscle", [False, True])
 def test_actor_shapes_ranges_and_names(per_muscle):
@@ -147,14 +167,15 @@ def test_sample_then_insert_reads_before_writing():
 @pytest.mark.parametrize("updates_per_step", [1, 2])
 def test_training_loop_writes_the_replay_buffer_in_place(tmp_path, updates_per_step):
     """A copy of the buffer per iteration once cost 280 ms at the paper's 1e6 transitions
-    on a CPU; the compiled chunk must hold no copy of a buffer-sized array."""
-    cfg = toy_config(num_envs=8, chunk_steps=4, ddpg=dict(
-        batch_size=16, buffer_size=8000, warmup_steps=8, updates_per_step=updates_per_step))
+    on a CPU; the compiled chunk must hold no copy of a buffer-sized array. (The configs
+    of the short runs below, one and two updates per step: the same programs.)"""
+    cfg = short_config() if updates_per_step == 1 else toy_config(**SHARDED)
+    assert cfg.ddpg.updates_per_step == updates_per_step
     tr = Trainer(cfg, tmp_path, env=PointReach(), progress=False, devices=1)
     carry = tr._init(tr._keys)
     hlo = tr._chunk.lower(carry, tr.spec_batch()).compile().as_text()
-    rows = 8000 // 8
-    copies = [ln for ln in hlo.splitlines() if f",{rows},8" in ln and " copy(" in ln]
+    rows = cfg.ddpg.buffer_size // cfg.num_envs
+    copies = [ln for ln in hlo.splitlines() if f",{rows},{cfg.num_envs}" in ln and " copy(" in ln]
     assert not copies, copies[:3]
 
 
@@ -284,8 +305,8 @@ def test_checkpoints_written_and_round_trip(toy_run):
 
 
 def test_resume_reproduces_uninterrupted_run(tmp_path):
-    cfg = toy_config(num_envs=8, chunk_steps=50, stages=[dict(name="s1", episodes=60),
-                                                         dict(name="s2", episodes=30, train=["coordinator"])])
+    cfg = short_config(stages=[dict(name="s1", episodes=60),
+                               dict(name="s2", episodes=30, train=["coordinator"])])
     a, b = tmp_path / "a", tmp_path / "b"
     Trainer(cfg, a, env=PointReach(), progress=False, devices=1).run(checkpoint_every=1)
     Trainer(cfg, b, env=PointReach(), progress=False, devices=1).run(checkpoint_every=1, stop_after_chunks=5)
@@ -302,12 +323,7 @@ def test_locked_critic_stage_freezes_the_normaliser(tmp_path):
     """Refinement (coordinator only, critic locked): Q(s, a) on a fixed batch is
     bit-identical across chunks, normaliser included, and the frozen observers stay
     bit-identical, while the coordinator trains."""
-    cfg = toy_config(num_envs=8, chunk_steps=40,
-                     network=dict(observer_sizes=[32, 32], num_policies=2, policy_hidden=64,
-                                  coordinator_hidden=32, critic_sizes=[64, 64], normalize_obs=True),
-                     ddpg=dict(batch_size=32, buffer_size=4000, warmup_steps=16, updates_per_step=1,
-                               actor_lr=1e-3, critic_lr=1e-3, noise_sigma=0.1),
-                     stages=[dict(name="refine", episodes=10000, train=["coordinator"])])
+    cfg = short_config(stages=[dict(name="refine", episodes=10000, train=["coordinator"])])
     env = PointReach()
     k = jax.random.split(jax.random.PRNGKey(3), 2)
     obs = jax.random.normal(k[0], (16, env.observation_size))
@@ -334,20 +350,21 @@ def test_locked_critic_stage_freezes_the_normaliser(tmp_path):
 def test_warm_start_from_another_runs_policy_checkpoint(tmp_path):
     """``stages[0].init_from = RUN_DIR:NAME``: every seed starts from that run's actor and
     normaliser (a one-seed checkpoint fills all seeds), target included; a critic-only
-    first stage keeps them exactly."""
+    first stage keeps them exactly. (The source normalises its observations, so its
+    normaliser is not the initial one; the warm-started run does not, so nothing moves it.)"""
     from mjx_posture import checkpoint as ck
 
     src = tmp_path / "src"
-    Trainer(toy_config(num_envs=8, chunk_steps=40, stages=[dict(name="s1", episodes=10000)]), src,
+    Trainer(short_config(stages=[dict(name="s1", episodes=10000)]), src,
             env=PointReach(), progress=False, devices=1).run(checkpoint_every=100, stop_after_chunks=2)
     tree, _ = ck.load(src, "best_reward")
-    cfg = toy_config(num_seeds=2, num_envs=8, chunk_steps=40,
-                     ddpg=dict(batch_size=32, buffer_size=4000, warmup_steps=16, updates_per_step=1),
-                     stages=[dict(name="warmup", episodes=10000, train=["critic"],
-                                  init_from=f"{src}:best_reward")])
+    assert float(np.asarray(tree["normalizer"]["count"])[0]) > 0
+    cfg = short_config(num_seeds=3, normalize_obs=False,
+                       stages=[dict(name="warmup", episodes=10000, train=["critic"],
+                                    init_from=f"{src}:best_reward")])
     carry = Trainer(cfg, tmp_path / "warm", env=PointReach(), progress=False,
                     devices=1).run(checkpoint_every=100, stop_after_chunks=1)
-    for s in range(2):
+    for s in range(3):
         for got, want in zip(jax.tree_util.tree_leaves(carry.ts.actor),
                              jax.tree_util.tree_leaves(tree["actor"])):
             np.testing.assert_array_equal(np.asarray(got)[s], np.asarray(want)[0])
@@ -361,7 +378,8 @@ def test_warm_start_from_another_runs_policy_checkpoint(tmp_path):
 
 
 def test_seeds_train_independently(tmp_path):
-    cfg = toy_config(num_seeds=3, num_envs=8, chunk_steps=50, stages=[dict(name="s1", episodes=40)])
+    # The warm start's config above: one compiled program for both.
+    cfg = short_config(num_seeds=3, normalize_obs=False, stages=[dict(name="s1", episodes=40)])
     Trainer(cfg, tmp_path, env=PointReach(), progress=False, devices=1).run(checkpoint_every=100)
     with (tmp_path / "metrics.csv").open() as f:
         rows = list(csv.DictReader(f))

@@ -10,7 +10,7 @@ import pytest
 from mjx_posture import diagnostics
 from mjx_posture.toy_env import PointReach
 from mjx_posture.train import TIMING_FIELDS, Trainer, carry_shardings
-from test_learning import toy_config
+from test_learning import SHARDED, toy_config
 
 NUMERIC = ("episode_return_mean", "episode_return_max", "standing_time_mean", "standing_time_max",
            "critic_loss", "actor_loss", "q_mean", "best_reward", "best_mean10", "best_median10") + tuple(
@@ -27,10 +27,9 @@ def _metrics(path):
 
 
 def test_sharded_training_matches_one_device(tmp_path):
-    cfg = toy_config(num_envs=16, chunk_steps=50, ddpg=dict(
-        batch_size=64, buffer_size=8000, warmup_steps=200, updates_per_step=2, actor_lr=1e-3,
-        critic_lr=1e-3, noise_sigma=0.1), stages=[dict(name="s1", episodes=150, cycle_policies=True,
-                                                       cycle_every=40)])
+    # The one-device program is test_learning's (in-place replay check, 2 updates per step).
+    cfg = toy_config(**SHARDED, stages=[dict(name="s1", episodes=150, cycle_policies=True,
+                                             cycle_every=40)])
     one, four = tmp_path / "one", tmp_path / "four"
     t1 = Trainer(cfg, one, env=PointReach(), progress=False, devices=1)
     t1.run(checkpoint_every=100)
