@@ -14,9 +14,12 @@ pytest.importorskip("brax")
 
 from mjx_posture import ppo  # noqa: E402
 
+# One evaluation (after training): Brax's initial one (num_evals >= 2) compiles its
+# evaluation unroll a second time, ~40 s on 2 cores (its first state is uncommitted, the
+# unroll's output committed), and shows nothing more of ours.
 TINY = ["--set", "ppo.num_timesteps=320", "--set", "ppo.num_envs=8", "--set", "ppo.episode_length=10",
         "--set", "ppo.unroll_length=5", "--set", "ppo.batch_size=8", "--set", "ppo.num_minibatches=2",
-        "--set", "ppo.num_updates_per_batch=1", "--set", "ppo.num_evals=2", "--set", "ppo.num_eval_envs=4",
+        "--set", "ppo.num_updates_per_batch=1", "--set", "ppo.num_evals=1", "--set", "ppo.num_eval_envs=4",
         "--set", "network.policy_hidden_layer_sizes=[16]", "--set", "network.value_hidden_layer_sizes=[16]"]
 
 
@@ -26,7 +29,7 @@ def test_ppo_trains_saves_and_evaluates(tmp_path):
     out = tmp_path / "ppo"
     assert ppo.main(TINY + ["--out", str(out)]) == 0
     rows = list(csv.DictReader((out / "progress.csv").open()))
-    assert len(rows) == 2 and int(rows[-1]["env_steps"]) >= 320
+    assert len(rows) == 1 and int(rows[-1]["env_steps"]) >= 320
     for r in rows:  # 10-step episodes: nobody falls, nothing breaks, 0.1 s standing
         assert float(r["episode_broken"]) == 0.0
         assert float(r["episode_standing_s"]) == pytest.approx(0.1, abs=1e-6)
