@@ -104,15 +104,21 @@ def test_lean_pipeline_equals_mjx_forward(models):
     """The trimmed smooth dynamics give MJX's own tendon kinematics and bias forces."""
     m, mx = models
     d = mjx.put_data(m, random_data(m))
-    full = jax.jit(lambda d: mjx.fwd_velocity(mx, mjx.fwd_position(mx, d)))(d)
-    lean = jax.jit(lambda d: physics._smooth_dynamics(mx, d))(d)
+    f = jnp.linspace(10.0, 500.0, 22)
+
+    @jax.jit  # one program for the three (on 2 cores ~20 s to compile, three: ~40 s)
+    def run(d):
+        full = mjx.fwd_velocity(mx, mjx.fwd_position(mx, d))
+        lean = physics._smooth_dynamics(mx, d)
+        act = mjx.fwd_actuation(mx, mjx.fwd_position(mx, d.replace(ctrl=-f)))
+        return full, lean, act
+
+    full, lean, act = run(d)
     for name in ("ten_length", "qfrc_bias", "xpos", "subtree_com"):
         np.testing.assert_allclose(np.asarray(getattr(lean, name)), np.asarray(getattr(full, name)),
                                    rtol=1e-5, atol=1e-5, err_msg=name)
     np.testing.assert_allclose(np.asarray(lean._impl.ten_velocity),
                                np.asarray(full._impl.ten_velocity), atol=1e-5)
     # Tendon forces through -J^T f equal MuJoCo's actuator transmission.
-    f = jnp.linspace(10.0, 500.0, 22)
-    act = jax.jit(lambda d: mjx.fwd_actuation(mx, mjx.fwd_position(mx, d.replace(ctrl=-f))))(d)
     np.testing.assert_allclose(np.asarray(-lean._impl.ten_J.T @ f), np.asarray(act.qfrc_actuator),
                                rtol=1e-4, atol=1e-3)
