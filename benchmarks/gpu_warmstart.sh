@@ -1,7 +1,7 @@
 #!/usr/bin/env bash
 # GPU: DDPG from a warm start (issue 11, item 2): configs/gpu_warmstart.yaml, the actor
 # starting as the imitation clone of the ES controller, then the paper's drop protocol
-# on the run's last actor of every seed. Repo root, cp312 wheels in .whl/, OUT set, the
+# on the run's last and best-median actors of every seed. Repo root, cp312 wheels in .whl/, OUT set, the
 # imitation run carried in (default runs/bc2).
 #   bash benchmarks/gpu_warmstart.sh RUN_DIR TRAIN_SECONDS [train args, e.g. --seeds 3]
 # latest (with the replay of every seed: GBs) is written only at the end, and stays on
@@ -20,7 +20,15 @@ for r in rows[::max(1, len(rows) // 40)] + rows[-3:]:
           r["standing_time_mean"][:6], r["episode_return_mean"][:7], r["q_mean"][:7],
           r["mc_return_mean"][:7], r["q_start_mean"][:7], r["critic_loss"][:7], r["wall_s"])
 P
-python3 -m mjx_posture.evaluate --run "$RUN" --checkpoint latest --protocol drop --horizon 60 \
-  --per-condition 4 --block 512 --no-figures --out "$RUN/eval_drop60" 2>&1 | grep -v -i warp | tail -20
-tar czf $OUT/$(basename $RUN).tgz --exclude="$RUN/checkpoints/latest" "$RUN"
+for ck in latest ${EVAL_ALSO:-finetune_best_median10}; do
+  [ -d "$RUN/checkpoints/$ck" ] || continue
+  python3 -m mjx_posture.evaluate --run "$RUN" --checkpoint $ck --protocol drop --horizon 60 \
+    --per-condition 4 --block 512 --no-figures --out "$RUN/eval_drop60_$ck" 2>&1 | grep -v -i warp | tail -8
+done
+# Files come back at most 16 MiB each: the run's record in one, each kept checkpoint in
+# its own (latest, with the replay, stays on the machine).
+tar czf $OUT/$(basename $RUN).tgz --exclude="$RUN/checkpoints" "$RUN"
+for c in "$RUN"/checkpoints/*; do
+  [ "$(basename "$c")" = latest ] || tar czf "$OUT/ckpt_$(basename "$c").tgz" "$c"
+done
 ls -la $OUT

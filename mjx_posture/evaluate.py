@@ -130,7 +130,7 @@ def evaluate_run(run: Path, checkpoint: str, protocols, args, label_prefix: str)
         out[label] = dict(protocols=summarise(tests, st, broken),
                           meta=dict(run=str(run), checkpoint=meta.get("checkpoint", checkpoint),
                                     train_seed=train_seed,
-                                    seed_index=s, n_tests=len(tests), wall_s=wall,
+                                    seed_index=s, n_seeds=n_seeds, n_tests=len(tests), wall_s=wall,
                                     device=jax.devices()[0].device_kind, horizon=args.horizon))
         sc = Scenario.make(drop_height=0.02, time_limit=args.episode_seconds)
         episodes[label] = record_episode(env, agent, actor, nrm, sc, jax.random.PRNGKey(PAPER_TEST_SEEDS[0]),

@@ -196,6 +196,13 @@ def record_episode(env, agent, actor, norm, scenario, key, steps: int):
 
 
 # ------------------------------------------------------------------------ summary
+def seed_index(meta: dict) -> str:
+    """" (index i)" for the i-th seed of a run of several (their keys fold i into the
+    run's seed), else nothing."""
+    return f" (index {meta['seed_index']})" if meta.get("n_seeds", 1) > 1 else ""
+
+
+
 def _stats(v: np.ndarray) -> dict:
     """Standing statistics of the tests that did not break (NaN where none is left)."""
     if not len(v):
@@ -267,5 +274,5 @@ def markdown(results: dict, horizon: float) -> str:
     for a in agents:
         meta = results[a]["meta"]
         lines.append(f"- **{a}**: run `{meta['run']}`, checkpoint `{meta['checkpoint']}`, training seed "
-                     f"{meta['train_seed']}, {meta['n_tests']} tests, {meta['wall_s']:.1f} s on {meta['device']}")
+                     f"{meta['train_seed']}{seed_index(meta)}, {meta['n_tests']} tests, {meta['wall_s']:.1f} s on {meta['device']}")
     return "\n".join(lines) + "\n"
