@@ -163,6 +163,9 @@ class DDPGConfig:
     target_noise: float = 0.0  # target policy smoothing: Gaussian std on the target action
     target_noise_clip: float = 0.25  # ... clipped to +- this (excitation units)
     policy_delay: int = 1  # the actor and the targets update every this many critic updates
+    # Ours, not the paper's (1 = its rewards): the learner's rewards are the env's times
+    # this (replay, targets, Q). Episode returns in metrics.csv stay the env's.
+    reward_scale: float = 1.0
 
 
 # What a stage can train (StageConfig.train): the actor's four parts, the critic, and the
@@ -205,6 +208,9 @@ class TrainConfig:
     ddpg: DDPGConfig = DDPGConfig()
     stages: tuple = (StageConfig(),)
     matmul_precision: Literal["default", "high", "highest"] = "highest"
+    # A grid of DDPG settings trained side by side, num_seeds each (mjx_posture.sweep):
+    # YAML {ddpg.actor_lr: [1e-4, 3e-4], ...}; held as ((key, (values...)), ...).
+    sweep: tuple = ()
 
 
 # ----------------------------------------------------------------------- validation
@@ -263,6 +269,7 @@ def validate(obj, where: str = "") -> None:
         _check(obj.target_noise >= 0, p + "target_noise", "must be >= 0")
         _check(obj.target_noise_clip >= 0, p + "target_noise_clip", "must be >= 0")
         _check(obj.policy_delay >= 1, p + "policy_delay", "must be >= 1")
+        _check(obj.reward_scale > 0, p + "reward_scale", f"must be > 0, got {obj.reward_scale}")
     elif isinstance(obj, StageConfig):
         bad = sorted(set(obj.train) - set(PARTS))
         _check(not bad, p + "train", f"unknown part(s) {bad}; allowed: {list(PARTS)}")
@@ -286,6 +293,16 @@ def validate(obj, where: str = "") -> None:
                "or warm-start from another run's policy checkpoint as RUN_DIR:NAME")
         _check(obj.ddpg.buffer_size >= obj.num_envs, p + "ddpg.buffer_size",
                f"must hold at least one batch of transitions (num_envs = {obj.num_envs})")
+        if obj.sweep:
+            from mjx_posture import sweep as sw
+
+            _check(sw.check(obj.sweep, p + "sweep") == obj.sweep, p + "sweep",
+                   "must be ((key, (values...)), ...): build configs with from_dict / load")
+            for values in sw.variants(obj):  # each variant is a valid config (ranges)
+                try:
+                    sw.variant_config(obj, values)
+                except ConfigError as e:
+                    raise ConfigError(f"{p}sweep {values}: {e}") from None
 
 
 # ------------------------------------------------------------- reading and writing

@@ -63,6 +63,12 @@ def _parse_dist(value, where: str) -> Dist:
 
 
 def _num(v, where) -> float:
+    if isinstance(v, str):
+        # YAML 1.1 reads 1e-4 (no dot) as a string: accept what Python reads as a number.
+        try:
+            return float(v)
+        except ValueError:
+            pass
     if isinstance(v, bool) or not isinstance(v, (int, float)):
         raise ConfigError(f"{where}: expected a number, got {v!r}")
     return float(v)
@@ -151,6 +157,8 @@ def from_dict(cls, data: Mapping[str, Any], where: str = ""):
             if not isinstance(seq, Sequence) or isinstance(seq, str) or not seq:
                 raise ConfigError(f"{sub}: expected a non-empty list of stages")
             kwargs[name] = tuple(_coerce(s, StageConfig, f"{sub}[{i}]") for i, s in enumerate(seq))
+        elif cls is TrainConfig and name == "sweep":
+            kwargs[name] = _parse_sweep(data[name], sub)
         else:
             kwargs[name] = _coerce(data[name], hints[name], sub)
     obj = cls(**kwargs)
@@ -158,10 +166,34 @@ def from_dict(cls, data: Mapping[str, Any], where: str = ""):
     return obj
 
 
+def _parse_sweep(value, where: str) -> tuple:
+    """A sweep from YAML ({key: [values]}) or pairs ([(key, [values])])."""
+    from mjx_posture import sweep as sw
+
+    if value is None:
+        return ()
+    if isinstance(value, Mapping):
+        value = list(value.items())
+    if isinstance(value, (str, bytes)) or not isinstance(value, Sequence) or \
+            not all(isinstance(p, Sequence) and not isinstance(p, str) and len(p) == 2 for p in value):
+        raise ConfigError(f"{where}: expected a mapping {{key: [values]}}, e.g. "
+                          f"{{ddpg.actor_lr: [1e-4, 3e-4]}}; got {value!r}")
+    pairs = []
+    for key, vals in value:
+        if isinstance(vals, (str, bytes)) or not isinstance(vals, Sequence):
+            raise ConfigError(f"{where}.{key}: expected a list of values, got {vals!r}")
+        pairs.append((key, [_num(v, f"{where}.{key}") if isinstance(v, str) else v for v in vals]))
+    return sw.check(pairs, where)
+
+
 def to_dict(obj) -> Any:
     """Plain-YAML view of a config (round-trips through :func:`from_dict`)."""
     if isinstance(obj, Dist):
         return obj.to_yaml()
+    if isinstance(obj, TrainConfig):
+        out = {f.name: to_dict(getattr(obj, f.name)) for f in dataclasses.fields(obj)}
+        out["sweep"] = {k: list(v) for k, v in obj.sweep}
+        return out
     if dataclasses.is_dataclass(obj):
         return {f.name: to_dict(getattr(obj, f.name)) for f in dataclasses.fields(obj)}
     if isinstance(obj, tuple):
@@ -176,7 +208,8 @@ def replace(obj, **changes):
     unknown = sorted(set(changes) - set(names))
     if unknown:
         raise ConfigError(f"{type(obj).__name__}: unknown key(s) {unknown}; allowed: {names}")
-    coerced = {k: _coerce(v, hints[k], k) for k, v in changes.items()}
+    coerced = {k: (_parse_sweep(v, k) if isinstance(obj, TrainConfig) and k == "sweep"
+                   else _coerce(v, hints[k], k)) for k, v in changes.items()}
     new = dataclasses.replace(obj, **coerced)
     validate(new)
     return new

@@ -10,6 +10,10 @@ of :class:`~mjx_posture.config.DDPGConfig`: ``twin_critics`` (two critics, store
 leading axis of size 2 of every ``critic`` leaf; targets take the smaller Q, the actor
 ascends the first), ``target_noise`` (clipped Gaussian noise on the target action) and
 ``policy_delay`` (the actor and both targets move every ``policy_delay`` critic updates).
+
+The numeric settings (learning rates, gamma, tau, noise scales, reward scale, policy
+delay) come in as an :class:`~mjx_posture.sweep.HParams` of traced scalars, so that one
+program can train a sweep of them (``hp=None``: this agent's config).
 """
 
 from __future__ import annotations
@@ -25,6 +29,7 @@ from mjx_posture import schedule
 from mjx_posture.config import DDPGConfig, NetworkConfig
 from mjx_posture.networks import Critic, ModularActor
 from mjx_posture.replay import Transition
+from mjx_posture.sweep import HParams
 
 
 @struct.dataclass
@@ -77,11 +82,16 @@ class DDPG:
         self.action_size = action_size
         self.actor = ModularActor(dict(obs_groups), action_size, net)
         self.critic = Critic(net)
-        self.actor_tx = self._optimizer(cfg.actor_lr)
-        self.critic_tx = self._optimizer(cfg.critic_lr)
+        self.actor_tx = self._optimizer()
+        self.critic_tx = self._optimizer()
+        self.hp = HParams.of(cfg)
 
-    def _optimizer(self, lr):
-        adam = optax.adam(lr, b1=self.cfg.adam_b1, b2=self.cfg.adam_b2)
+    def _optimizer(self):
+        # optax.adam's own chain with the learning rate left out (a unit step): the rate
+        # multiplies the update in update(), so that it can be a traced (swept) value.
+        # The state is optax.adam's, leaf for leaf.
+        adam = optax.chain(optax.scale_by_adam(b1=self.cfg.adam_b1, b2=self.cfg.adam_b2),
+                           optax.scale(-1.0))
         if self.cfg.max_grad_norm > 0:
             return optax.chain(optax.clip_by_global_norm(self.cfg.max_grad_norm), adam)
         return adam
@@ -106,20 +116,21 @@ class DDPG:
         x = norm(obs) if self.net.normalize_obs else obs
         return self.actor.apply({"params": actor_params}, x, return_details=details)
 
-    def explore(self, ts: TrainState, obs, noise, key, random_actions, details: bool = False):
+    def explore(self, ts: TrainState, obs, noise, key, random_actions, details: bool = False,
+                hp: HParams | None = None):
         """Behaviour actions for a batch of observations, and the new noise state (and,
         with ``details``, the coordinator weights of the deterministic action).
 
         Gaussian: mu + sigma N(0, 1); OU: x <- x - theta x + sigma N(0, 1), mu + x. During
         warm-up (``random_actions``) actions are uniform in [0, 1].
         """
-        c = self.cfg
+        hp = self.hp if hp is None else hp
         k_n, k_u = jax.random.split(key)
         eps = jax.random.normal(k_n, noise.shape)
-        if c.noise == "ou":
-            noise = noise - c.ou_theta * noise + c.noise_sigma * eps
+        if self.cfg.noise == "ou":
+            noise = noise - hp.ou_theta * noise + hp.noise_sigma * eps
         else:
-            noise = c.noise_sigma * eps
+            noise = hp.noise_sigma * eps
         mu, det = self.policy(ts.actor, ts.norm, obs, details=True)
         a = jnp.clip(mu + noise, 0.0, 1.0)
         uniform = jax.random.uniform(k_u, a.shape)
@@ -141,21 +152,24 @@ class DDPG:
         q = self._q_all(critic_params, norm, obs, act)
         return q[0] if self.cfg.twin_critics else q
 
-    def update(self, ts: TrainState, batch: Transition, spec: schedule.StageSpec, active, key=None):
+    def update(self, ts: TrainState, batch: Transition, spec: schedule.StageSpec, active, key=None,
+               hp: HParams | None = None):
         """One critic + one actor gradient step (masked by the stage), soft targets.
-        ``key`` draws the target-policy noise (needed when ``target_noise`` > 0)."""
+        ``key`` draws the target-policy noise: needed when ``key`` is given or
+        ``target_noise`` > 0 (with a key and ``hp.target_noise`` 0 the noise is zero)."""
         c = self.cfg
+        hp = self.hp if hp is None else hp
         next_a = self.policy(ts.actor_target, ts.norm, batch.next_obs)
-        if c.target_noise > 0:
-            if key is None:
-                raise ValueError("ddpg.target_noise > 0: update() needs a key for the target noise")
-            eps = jnp.clip(c.target_noise * jax.random.normal(key, next_a.shape),
-                           -c.target_noise_clip, c.target_noise_clip)
+        if key is None and c.target_noise > 0:
+            raise ValueError("ddpg.target_noise > 0: update() needs a key for the target noise")
+        if key is not None:
+            eps = jnp.clip(hp.target_noise * jax.random.normal(key, next_a.shape),
+                           -hp.target_noise_clip, hp.target_noise_clip)
             next_a = jnp.clip(next_a + eps, 0.0, 1.0)
         q_next = self._q_all(ts.critic_target, ts.norm, batch.next_obs, next_a)
         if c.twin_critics:
             q_next = jnp.min(q_next, axis=0)
-        target = batch.reward + c.gamma * (1.0 - batch.terminal) * q_next
+        target = batch.reward * hp.reward_scale + hp.gamma * (1.0 - batch.terminal) * q_next
         target = jax.lax.stop_gradient(target)
         # Broken transitions (replay.Transition.valid == 0) carry no weight.
         w = batch.valid / jnp.maximum(jnp.sum(batch.valid), 1.0)
@@ -167,6 +181,7 @@ class DDPG:
 
         (c_loss, q), c_grad = jax.value_and_grad(critic_loss, has_aux=True)(ts.critic)
         c_upd, c_opt = self.critic_tx.update(c_grad, ts.critic_opt, ts.critic)
+        c_upd = jax.tree_util.tree_map(lambda u: hp.critic_lr * u, c_upd)
         c_mask = schedule.critic_mask(ts.critic, spec)
         critic = schedule.keep_frozen(optax.apply_updates(ts.critic, c_upd), ts.critic, c_mask)
         critic_opt = schedule.keep_frozen_opt_state(c_opt, ts.critic_opt, c_mask, ts.critic)
@@ -177,18 +192,17 @@ class DDPG:
 
         a_loss, a_grad = jax.value_and_grad(actor_loss)(ts.actor)
         a_upd, a_opt = self.actor_tx.update(a_grad, ts.actor_opt, ts.actor)
+        a_upd = jax.tree_util.tree_map(lambda u: hp.actor_lr * u, a_upd)
         # Delayed policy updates: the actor and the targets move on every policy_delay-th
         # update only (always, at the default 1).
-        delayed = (ts.updates + 1) % c.policy_delay == 0
+        delayed = (ts.updates + 1) % hp.policy_delay == 0
         a_mask = jax.tree_util.tree_map(lambda m: m & delayed, schedule.actor_mask(ts.actor, spec, active))
         actor = schedule.keep_frozen(optax.apply_updates(ts.actor, a_upd), ts.actor, a_mask)
         actor_opt = schedule.keep_frozen_opt_state(a_opt, ts.actor_opt, a_mask, ts.actor)
 
         def soft(t, o):
-            if c.policy_delay == 1:
-                return optax.incremental_update(o, t, c.tau)
             return jax.tree_util.tree_map(lambda new, old: jnp.where(delayed, new, old),
-                                          optax.incremental_update(o, t, c.tau), t)
+                                          optax.incremental_update(o, t, hp.tau), t)
         new = ts.replace(actor=actor, critic=critic, actor_target=soft(ts.actor_target, actor),
                          critic_target=soft(ts.critic_target, critic), actor_opt=actor_opt,
                          critic_opt=critic_opt, updates=ts.updates + 1)

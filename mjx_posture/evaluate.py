@@ -108,6 +108,7 @@ def evaluate_run(run: Path, checkpoint: str, protocols, args, label_prefix: str)
         raise SystemExit(f"error: {e}") from None
     tests = build_trials(protocols, args.per_condition, tuple(args.seeds))
     n_seeds = jax.tree_util.tree_leaves(actors)[0].shape[0]
+    agents = describe_agents(meta, n_seeds)
     values = meta.get("value")  # best_* checkpoints: -inf for a seed that recorded none
     out, episodes = {}, {}
     for s in range(n_seeds):
@@ -130,12 +131,26 @@ def evaluate_run(run: Path, checkpoint: str, protocols, args, label_prefix: str)
         out[label] = dict(protocols=summarise(tests, st, broken),
                           meta=dict(run=str(run), checkpoint=meta.get("checkpoint", checkpoint),
                                     train_seed=train_seed,
-                                    seed_index=s, n_seeds=n_seeds, n_tests=len(tests), wall_s=wall,
+                                    seed_index=s, n_seeds=n_seeds, agent=agents[s],
+                                    n_tests=len(tests), wall_s=wall,
                                     device=jax.devices()[0].device_kind, horizon=args.horizon))
         sc = Scenario.make(drop_height=0.02, time_limit=args.episode_seconds)
         episodes[label] = record_episode(env, agent, actor, nrm, sc, jax.random.PRNGKey(PAPER_TEST_SEEDS[0]),
                                          int(round(args.episode_seconds / env.dt)))
     return out, episodes
+
+
+def describe_agents(meta: dict, n: int) -> list[str]:
+    """What each of a checkpoint's ``n`` agents is: a sweep's values and seed index
+    (:func:`mjx_posture.sweep.describe`), else "" (seeds alone are labelled #i)."""
+    from mjx_posture import config as cfgmod
+    from mjx_posture import sweep as sw
+
+    data = meta.get("config")
+    if not isinstance(data, dict) or not data.get("sweep"):
+        return [""] * n
+    cfg = cfgmod.from_dict(cfgmod.TrainConfig, {k: v for k, v in data.items() if k not in cfgmod.RETIRED_KEYS})
+    return [sw.describe(cfg, i) for i in range(n)]
 
 
 def is_controller_run(run: Path) -> bool:

@@ -1,12 +1,14 @@
 """The compiled training loop: one ``lax.scan`` chunk of DDPG iterations on the device.
 
 :func:`build` returns the pure functions the trainer compiles: ``init(key)`` makes a
-seed's :class:`~mjx_posture.learner_state.LearnerState`; ``chunk(state, spec)`` runs
+seed's :class:`~mjx_posture.learner_state.LearnerState`; ``chunk(state, spec, hp)`` runs
 ``chunk_steps`` iterations, each (1) acting in ``num_envs`` environments with exploration
 noise, (2) stepping them (auto-reset), (3) writing the transitions to the device replay
 buffer, (4) doing ``updates_per_step`` masked DDPG updates, and (5) tracking the paper's
 checkpoint-selection rules and the diagnostics (:mod:`mjx_posture.diagnostics`) at every
-episode end. ``num_seeds`` agents run side by side under ``vmap``. :func:`make_mesh` and
+episode end. ``hp`` (:class:`~mjx_posture.sweep.HParams`) holds the agent's numeric DDPG
+settings as traced values; the trainer vmaps ``num_seeds`` agents, times the variants of
+a sweep (:mod:`mjx_posture.sweep`), side by side. :func:`make_mesh` and
 :func:`carry_shardings` place the state on several devices.
 """
 
@@ -24,6 +26,7 @@ def build(cfg, env=None, mesh=None):
     import jax
     import jax.numpy as jnp
     from mjx_posture import diagnostics, replay, schedule
+    from mjx_posture import sweep as sw
     from mjx_posture.ddpg import DDPG
     from mjx_posture.env import make_env
     from mjx_posture.learner_state import Best, LearnerState
@@ -41,6 +44,7 @@ def build(cfg, env=None, mesh=None):
     vstep = jax.vmap(env.step)
     vreset = jax.vmap(env.reset)
     neg = jnp.asarray(-jnp.inf, jnp.float32)
+    smoothing = sw.needs_target_noise(cfg)
 
     def constrain_batch(batch):
         if mesh is None:
@@ -92,13 +96,13 @@ def build(cfg, env=None, mesh=None):
             best[name] = jax.tree_util.tree_map(lambda x, y: jnp.where(better, x, y), cand, b)
         return ring, episodes, best
 
-    def iteration(carry, spec):
+    def iteration(carry, spec, hp):
         key, k_act, k_upd = jax.random.split(carry.key, 3)
         ts = carry.ts
         obs = carry.env.obs
         obs_first = carry.env.info["steps"] == 0  # this step begins an episode
-        warm = carry.iterations * n_env < cfg.ddpg.warmup_steps
-        action, noise, weights = agent.explore(ts, obs, carry.noise, k_act, warm, details=True)
+        warm = carry.iterations * n_env < hp.warmup_steps
+        action, noise, weights = agent.explore(ts, obs, carry.noise, k_act, warm, details=True, hp=hp)
         q_now = agent.q_value(ts, obs, action)
         env_state = vstep(carry.env, action)
         done = env_state.done > 0.5
@@ -134,16 +138,15 @@ def build(cfg, env=None, mesh=None):
         can_update = (carry.buffer.size >= bs) & ~warm & learn
 
         tgt_keys = None  # TD3's target-policy noise; the paper's DDPG draws nothing here
-        if cfg.ddpg.target_noise > 0:
-            key, k_tgt = jax.random.split(key)
-            tgt_keys = jax.random.split(k_tgt, U)
+        if smoothing:  # off the main stream: an agent's other draws do not depend on it
+            tgt_keys = jax.random.split(jax.random.fold_in(k_upd, 1), U)
 
         def do_updates(ts):
             def one(c, xs):
                 ts, i, acc = c
                 batch, k = xs
                 active = schedule.active_policy(spec, carry.stage_updates + i, K)
-                ts, m = agent.update(ts, constrain_batch(batch), spec, active, key=k)
+                ts, m = agent.update(ts, constrain_batch(batch), spec, active, key=k, hp=hp)
                 return (ts, i + 1, jax.tree_util.tree_map(jnp.add, acc, m)), None
 
             zero = dict(critic_loss=jnp.zeros(()), actor_loss=jnp.zeros(()), q_mean=jnp.zeros(()))
@@ -164,8 +167,8 @@ def build(cfg, env=None, mesh=None):
         ring, episodes, best = track(carry, done, ret, ts, learn)
         fell = done & (env_state.info["terminated"] > 0.5)
         mc, diag = diagnostics.step_stats(
-            carry.mc, obs_first, q_now, env_state.reward, fell, ~broken, action, weights,
-            env_state.metrics, cfg.ddpg.gamma)
+            carry.mc, obs_first, q_now, env_state.reward * hp.reward_scale, fell, ~broken, action,
+            weights, env_state.metrics, hp.gamma)
         carry = carry.replace(ring=ring, episodes=episodes, best=best, mc=mc)
         stats = dict(
             episodes=jnp.sum(done.astype(jnp.int32)),
@@ -181,8 +184,8 @@ def build(cfg, env=None, mesh=None):
         )
         return carry, stats
 
-    def chunk(carry, spec):
-        carry, stats = jax.lax.scan(lambda c, _: iteration(c, spec), carry, None,
+    def chunk(carry, spec, hp):
+        carry, stats = jax.lax.scan(lambda c, _: iteration(c, spec, hp), carry, None,
                                     length=cfg.chunk_steps)
         summed = {k: jnp.sum(v, axis=0) for k, v in stats.items()
                   if k not in ("return_max", "standing_max")}

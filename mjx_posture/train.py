@@ -2,12 +2,15 @@
 
     python -m mjx_posture.train [--config configs/X.yaml] [--out runs/NAME]
                                 [--set key=value ...] [--seeds N] [--resume]
+                                [--sweep ddpg.KEY=V1,V2,... ...]
 
 One compiled program does the training: a ``lax.scan`` over ``chunk_steps`` iterations,
 each (1) acting in ``num_envs`` environments with exploration noise, (2) stepping them
 (auto-reset), (3) writing the transitions to the device replay buffer and (4) doing
 ``updates_per_step`` masked DDPG updates; ``num_seeds`` agents run side by side under
-``vmap``. The host syncs only between chunks: progress bar, ``metrics.csv``, stage
+``vmap``, times the variants of a ``--sweep`` grid (:mod:`mjx_posture.sweep`: agent ``i``
+is variant ``i // num_seeds``, seed ``i % num_seeds``; metrics.csv's ``seed`` column is
+the agent, ``variant`` its values). The host syncs only between chunks: progress bar, ``metrics.csv``, stage
 changes, checkpoints.
 
 Counting with many envs: an *env step* is one 0.01 s step of one environment, so an
@@ -52,6 +55,13 @@ def parse_args(argv=None):
                     help="override a config value, e.g. --set ddpg.batch_size=256 "
                          "--set env.obs_noise='{uniform: [0, 0.05]}' --set stages.0.episodes=10")
     ap.add_argument("--seeds", type=int, help="train N independent agents in one program")
+    ap.add_argument("--sweep", action="append", default=[], metavar="KEY=V1,V2,...",
+                    help="train every combination of these DDPG values side by side in the same "
+                         "program, --seeds each, e.g. --sweep ddpg.actor_lr=1e-4,3e-4 --sweep "
+                         "ddpg.noise_sigma=0.04,0.1 (8 agents with --seeds 2); replaces the "
+                         "config's sweep for that key. Sweepable: learning rates, gamma, tau, "
+                         "noise_sigma, ou_theta, target_noise(_clip), reward_scale, "
+                         "warmup_steps, policy_delay")
     ap.add_argument("--devices", type=int,
                     help="spread envs, replay and gradient batches over N devices (default: all "
                          "local accelerators that divide num_envs and batch_size; on a CPU, 1; "
@@ -79,6 +89,12 @@ def resolve_config(args):
         cfg = cfgmod.load(args.config or default_config_path(), args.overrides)
     if args.seeds is not None:
         cfg = cfgmod.replace(cfg, num_seeds=args.seeds)
+    if args.sweep:
+        from mjx_posture import sweep as sw
+
+        given = dict(sw.parse_cli(args.sweep))
+        merged = [(k, given.pop(k) if k in given else list(v)) for k, v in cfg.sweep]
+        cfg = cfgmod.replace(cfg, sweep=merged + list(given.items()))
     return cfg
 
 
@@ -134,7 +150,9 @@ def main(argv=None):
     if not args.no_progress:
         import jax
 
-        print(f"{cfg.num_seeds} seed(s) x {cfg.num_envs} envs on {trainer.num_devices} "
+        n_var = trainer.num_agents // cfg.num_seeds
+        print(f"{cfg.num_seeds} seed(s){f' x {n_var} variants' if n_var > 1 else ''} x "
+              f"{cfg.num_envs} envs on {trainer.num_devices} "
               f"{jax.devices()[0].platform} device(s)", file=sys.stderr)
     trainer.run(resume=args.resume, checkpoint_every=args.checkpoint_every, budget_s=args.budget_s)
     print(f"done: {out} (checkpoints: {', '.join(__import__('mjx_posture.checkpoint', fromlist=['x']).available(out))})")

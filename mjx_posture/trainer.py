@@ -16,7 +16,8 @@ from mjx_posture.trainer_checkpoints import TrainerCheckpoints
 METRIC_FIELDS = ("chunk", "seed", "stage", "env_steps", "episodes", "updates", "wall_s",
                  "env_steps_per_s", "updates_per_s", "episode_return_mean", "episode_return_max",
                  "standing_time_mean", "standing_time_max", "critic_loss", "actor_loss", "q_mean",
-                 "active_policy", "best_reward", "best_mean10", "best_median10", "nonfinite", "implausible")
+                 "active_policy", "best_reward", "best_mean10", "best_median10", "nonfinite", "implausible",
+                 "variant")  # variant: the sweep's values of this agent (mjx_posture.sweep); "" without
 TIMING_FIELDS = ("wall_s", "env_steps_per_s", "updates_per_s")
 
 
@@ -36,21 +37,27 @@ class Trainer(TrainerCheckpoints):
         import jax.numpy as jnp
 
         from mjx_posture import diagnostics, schedule
+        from mjx_posture import sweep as sw
 
         self.cfg = cfg
         self.out = Path(out)
         self.progress = progress
         self.mesh = make_mesh(devices, cfg.num_envs, cfg.ddpg.batch_size)
         self.env, self.agent, init, chunk, reset_best = build(cfg, env, self.mesh)
-        S = cfg.num_seeds
-        keys = jax.vmap(lambda i: jax.random.fold_in(jax.random.PRNGKey(cfg.seed), i))(jnp.arange(S))
+        self.num_agents = S = sw.num_agents(cfg)
+        # Seed index i % num_seeds: every variant of a sweep draws the same random numbers.
+        keys = jax.vmap(lambda i: jax.random.fold_in(jax.random.PRNGKey(cfg.seed), i))(
+            jnp.arange(S) % cfg.num_seeds)
+        self.hparams = jax.device_put(sw.hparams(cfg))
+        self.variant_names = [", ".join(f"{k}={v:g}" for k, v in sw.variants(cfg)[sw.agent_index(cfg, i)[0]].items())
+                              for i in range(S)]
         self._keys = keys
         self.carry_sharding = None
         if self.mesh is not None:
             self.carry_sharding = carry_shardings(jax.eval_shape(jax.vmap(init), keys), self.mesh)
         self._init = jax.jit(jax.vmap(init), out_shardings=self.carry_sharding)
         self._chunk = jax.jit(jax.vmap(chunk), donate_argnums=0,
-                              in_shardings=(self.carry_sharding, None) if self.mesh is not None else None,
+                              in_shardings=(self.carry_sharding, None, None) if self.mesh is not None else None,
                               out_shardings=(self.carry_sharding, None) if self.mesh is not None else None)
         self._compiled = None
         vreset = jax.vmap(reset_best)
@@ -101,12 +108,12 @@ class Trainer(TrainerCheckpoints):
         its end - so the progress bar's ETA holds for either kind of budget."""
         n_st = len(self.cfg.stages)
         done = 0.0
-        for s in range(self.cfg.num_seeds):
+        for s in range(self.num_agents):
             if self.finished[s]:
                 done += n_st
             else:
                 done += self.stage_idx[s] + min(self._stage_fraction(stats, s), 1.0)
-        return done / (n_st * self.cfg.num_seeds)
+        return done / (n_st * self.num_agents)
 
     def _stage_fraction(self, stats, s: int) -> float:
         """How far seed ``s`` is through its current stage: the larger of its episode
@@ -120,7 +127,7 @@ class Trainer(TrainerCheckpoints):
         return frac
 
     def advance_stages(self, carry, stats):
-        S = self.cfg.num_seeds
+        S = self.num_agents
         reset = np.zeros(S, bool)
         eps = np.asarray(stats["total_episodes"])
         steps = np.asarray(stats["iterations"]) * self.cfg.num_envs
@@ -155,12 +162,12 @@ class Trainer(TrainerCheckpoints):
         from mjx_posture import diagnostics
 
         rows = []
-        for s in range(self.cfg.num_seeds):
+        for s in range(self.num_agents):
             g = lambda k: np.asarray(stats[k])[s]  # noqa: E731
             n_ep = int(g("episodes"))
             n_up = int(g("updates"))
             rows.append(dict(
-                chunk=self.chunk_index, seed=s, stage=self.cfg.stages[min(self.stage_idx[s], len(self.cfg.stages) - 1)].name,
+                chunk=self.chunk_index, seed=s, variant=self.variant_names[s], stage=self.cfg.stages[min(self.stage_idx[s], len(self.cfg.stages) - 1)].name,
                 env_steps=int(g("iterations")) * self.cfg.num_envs, episodes=int(g("total_episodes")),
                 updates=int(g("total_updates")), wall_s=round(wall, 4),
                 env_steps_per_s=round(d_steps / max(wall, 1e-9), 1),
@@ -201,7 +208,7 @@ class Trainer(TrainerCheckpoints):
             log.start()
             first = self.cfg.stages[0].init_from  # a warm start (validated: RUN:NAME)
             if first:
-                for s in range(self.cfg.num_seeds):
+                for s in range(self.num_agents):
                     carry = self.load_into(carry, s, first)
                 carry = self.place(carry)
         # On --resume too: --set may change what is left (e.g. a stage's budget), and
@@ -209,7 +216,7 @@ class Trainer(TrainerCheckpoints):
         cfgmod.dump(self.cfg, self.out / "config.yaml")
         t_lower = time.perf_counter()
         if self._compiled is None:
-            self._compiled = self._chunk.lower(carry, self.spec_batch()).compile()
+            self._compiled = self._chunk.lower(carry, self.spec_batch(), self.hparams).compile()
         self.compile_s = time.perf_counter() - t_lower
         if self.progress:
             print(f"compiled the training chunk in {self.compile_s:.1f} s", file=sys.stderr)
@@ -222,7 +229,7 @@ class Trainer(TrainerCheckpoints):
             before = (carry.iterations, carry.ts.updates)
             d_iters0 = np.asarray(jax.device_get(before[0])).sum()
             d_upd0 = np.asarray(jax.device_get(before[1])).sum()
-            carry, stats = self._compiled(carry, self.spec_batch())
+            carry, stats = self._compiled(carry, self.spec_batch(), self.hparams)
             stats = jax.device_get(stats)
             wall = time.perf_counter() - t0
             self.chunk_index += 1

@@ -33,7 +33,7 @@ class TrainerCheckpoints:
     def _meta(self, **kw):
         from mjx_posture import config as cfgmod
 
-        return dict(kw, num_seeds=self.cfg.num_seeds, run=self.cfg.name,
+        return dict(kw, num_seeds=self.cfg.num_seeds, num_agents=self.num_agents, run=self.cfg.name,
                     config=cfgmod.to_dict(self.cfg))
 
     def _stage_prefix(self, stage_i):
@@ -86,7 +86,7 @@ class TrainerCheckpoints:
         """Write best_* checkpoints whose episode index moved since the last save."""
         from mjx_posture import checkpoint as ck
 
-        S = self.cfg.num_seeds
+        S = self.num_agents
         groups = {}
         for s in range(S):
             st = min(self.stage_idx[s], len(self.cfg.stages) - 1)
@@ -116,7 +116,7 @@ class TrainerCheckpoints:
         name = f"stage_{self.cfg.stages[stage_i].name}_end"
         tree = self._policy_tree(carry.ts)
         old = self.stage_end_trees.get(name)
-        S = self.cfg.num_seeds
+        S = self.num_agents
         merged, meta = old if old is not None else (tree, dict(seed_done=[False] * S, env_steps=[0] * S))
         done, env_steps = list(meta["seed_done"]), list(meta["env_steps"])
         merged = jax.tree_util.tree_map(
@@ -132,7 +132,8 @@ class TrainerCheckpoints:
         """Replace seed ``seed``'s actor, its target and the normaliser with a policy
         checkpoint's: ``name`` of this run, or ``RUN_DIR:NAME`` of another run (for
         example a cloned actor, ``runs/bc:imitation``). A checkpoint of one seed warm-starts
-        every seed; one of several gives each seed its own row."""
+        every seed; one of several gives each seed its own row (by seed index, for every
+        variant of a sweep, when it has ``num_seeds`` rows)."""
         import jax
 
         from mjx_posture import checkpoint as ck
@@ -141,9 +142,22 @@ class TrainerCheckpoints:
         tree, _ = ck.load(Path(run) if run else self.out, ckpt)
         ts = carry.ts
 
+        rows = int(np.shape(jax.tree_util.tree_leaves(tree["actor"])[0])[0])
+        if rows == self.num_agents:
+            row = seed
+        elif rows == 1:
+            row = 0
+        elif rows == self.cfg.num_seeds:  # a run of as many seeds, no sweep: by seed index
+            row = seed % self.cfg.num_seeds
+        else:
+            raise ck.CheckpointError(
+                f"init_from {name!r}: it holds {rows} agents; this run has {self.num_agents} "
+                f"({self.cfg.num_seeds} seed(s) per variant): give it 1, {self.cfg.num_seeds} or "
+                f"{self.num_agents}")
+
         def put_row(cur, new):  # on the host: eager .at[].set would compile per leaf shape
             cur, new = np.array(cur), np.asarray(new)
-            cur[seed] = new[0] if new.shape[0] == 1 else new[seed]
+            cur[seed] = new[row]
             return cur
 
         actor, norm = jax.device_get((ts.actor, ts.norm))

@@ -198,7 +198,9 @@ def record_episode(env, agent, actor, norm, scenario, key, steps: int):
 # ------------------------------------------------------------------------ summary
 def seed_index(meta: dict) -> str:
     """" (index i)" for the i-th seed of a run of several (their keys fold i into the
-    run's seed), else nothing."""
+    run's seed), a sweep's agent's values, or nothing."""
+    if meta.get("agent"):  # an agent of a sweep: its values and seed index
+        return f" ({meta['agent']})"
     return f" (index {meta['seed_index']})" if meta.get("n_seeds", 1) > 1 else ""
 
 
