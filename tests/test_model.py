@@ -188,6 +188,6 @@ def test_sign_conventions(mj, side):
     assert pos("toes", ankle_angle=0.3)[2] > base_toe[2] + 0.02  # dorsiflexion: toes up
 
 
-@pytest.mark.slow
 def test_committed_mjcf_is_up_to_date():
+    # Regenerates the MJCF, fits included (~10 s on 2 cores).
     assert build_model.main(["--check"]) == 0

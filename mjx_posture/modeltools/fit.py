@@ -111,6 +111,23 @@ def spanned(base: str) -> tuple:
     return tuple(out)
 
 
+class Poses(list):
+    """A list of (kinematics, hinge kinematics) poses that stacks each body's rotations
+    and positions once: the fit evaluates paths thousands of times on the same poses
+    (the MJCF check in the tests spent ~90 % of its time re-stacking them)."""
+
+    def __init__(self, items):
+        super().__init__(items)
+        self._stacked = {}
+
+    def stacked(self, body):
+        """(R (N, 3, 3), t (N, 3)) of ``body``."""
+        if body not in self._stacked:
+            self._stacked[body] = (np.stack([p[1].R[body] for p in self]),
+                                   np.stack([p[1].p[body] for p in self]))
+        return self._stacked[body]
+
+
 class PathData:
     """Body poses at sampled poses (and at +-h per coordinate, for moment arms)."""
 
@@ -118,12 +135,12 @@ class PathData:
 
     def __init__(self, poses):
         self.poses = poses
-        self.base = [(K.forward_kinematics(q), hinge_kinematics(q)) for q in poses]
+        self.base = Poses((K.forward_kinematics(q), hinge_kinematics(q)) for q in poses)
         self.shift = {}
         for c in LEG_COORDS:
             for sgn in (1, -1):
                 qs = [q | {f"{c}_r": q[f"{c}_r"] + sgn * self.H} for q in poses]
-                self.shift[c, sgn] = [(K.forward_kinematics(q), hinge_kinematics(q)) for q in qs]
+                self.shift[c, sgn] = Poses((K.forward_kinematics(q), hinge_kinematics(q)) for q in qs)
                 self.shift[c, sgn, "q"] = qs
 
     def exact(self, muscle):
@@ -139,19 +156,13 @@ class PathData:
             r.append(-(np.array(lp) - np.array(lm)) / (2 * self.H))
         return L, np.stack(r, axis=1)
 
-    def stacked(self, sets, body):
-        R = np.stack([p[1].R[body] for p in sets])
-        t = np.stack([p[1].p[body] for p in sets])
-        return R, t
-
 
 def site_path_lengths(points, sets):
     """MTU length through fixed sites [(body, loc_os)] for a list of hinge poses."""
     acc = 0.0
     prev = None
     for body, loc in points:
-        R = np.stack([p[1].R[body] for p in sets])
-        t = np.stack([p[1].p[body] for p in sets])
+        R, t = sets.stacked(body) if isinstance(sets, Poses) else Poses(sets).stacked(body)
         x = t + R @ np.asarray(loc)
         if prev is not None:
             acc = acc + np.linalg.norm(x - prev, axis=1)
