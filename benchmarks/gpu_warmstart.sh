@@ -3,22 +3,24 @@
 # starting as the imitation clone of the ES controller, then the paper's drop protocol
 # on the run's last and best-median actors of every seed. Repo root, cp312 wheels in .whl/, OUT set, the
 # imitation run carried in (default runs/bc2).
-#   bash benchmarks/gpu_warmstart.sh RUN_DIR TRAIN_SECONDS [train args, e.g. --seeds 3]
+#   [CONFIG=gpu_warmstart_sweep] bash benchmarks/gpu_warmstart.sh RUN_DIR TRAIN_SECONDS [train args, e.g. --seeds 3]
 # latest (with the replay of every seed: GBs) is written only at the end, and stays on
 # the machine: an existing run there is resumed.
 RUN=${1:-runs/ws_gpu}; BUDGET=${2:-300}; shift 2
 CLONE=${CLONE:-runs/bc2:imitation}
 . benchmarks/gpu_setup.sh || exit
 RESUME=""; [ -d "$RUN/checkpoints/latest" ] && RESUME=--resume
-python3 -m mjx_posture.train --config gpu_warmstart --out "$RUN" --no-progress --budget-s "$BUDGET" \
+python3 -m mjx_posture.train --config ${CONFIG:-gpu_warmstart} --out "$RUN" --no-progress --budget-s "$BUDGET" \
   --checkpoint-every 100000 --set "stages.0.init_from=$CLONE" $RESUME "$@" 2>&1 | grep -v -i warp | tee $OUT/train.log | tail -8
 python3 - "$RUN/metrics.csv" <<'P' | tee $OUT/curve.txt
 import csv, sys
 rows = list(csv.DictReader(open(sys.argv[1])))
-for r in rows[::max(1, len(rows) // 40)] + rows[-3:]:
-    print(r["chunk"], r["seed"], r["stage"], r["env_steps"], r["episodes"], r["updates"],
-          r["standing_time_mean"][:6], r["episode_return_mean"][:7], r["q_mean"][:7],
-          r["mc_return_mean"][:7], r["q_start_mean"][:7], r["critic_loss"][:7], r["wall_s"])
+for seed in sorted({r["seed"] for r in rows}, key=int):  # ~12 rows per agent, its last too
+    mine = [r for r in rows if r["seed"] == seed]
+    for r in mine[::max(1, len(mine) // 12)] + mine[-1:]:
+        print(r["chunk"], r["seed"], r["variant"], r["stage"], r["env_steps"], r["episodes"], r["updates"],
+              r["standing_time_mean"][:6], r["episode_return_mean"][:7], r["q_mean"][:7],
+              r["mc_return_mean"][:7], r["q_start_mean"][:7], r["critic_loss"][:7], r["wall_s"])
 P
 for ck in latest ${EVAL_ALSO:-finetune_best_median10}; do
   [ -d "$RUN/checkpoints/$ck" ] || continue

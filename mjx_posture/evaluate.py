@@ -3,10 +3,12 @@
     python -m mjx_posture.evaluate --run runs/NAME [--checkpoint best_median10]
         [--protocol all|drop|noise|incline|oblique] [--horizon 600] --out DIR
     python -m mjx_posture.evaluate --compare runs/A runs/B[:CHECKPOINT] ... --out DIR
+    python -m mjx_posture.evaluate --pretrained [NAME] ... --out DIR
 
 A run is a training run (``mjx_posture.train``), an ES run (``mjx_posture.es``: its
 ``controller.npz``) or a Brax PPO run (``mjx_posture.ppo``: its deterministic policy);
-``--checkpoint`` applies to training runs only.
+``--checkpoint`` applies to training runs only. ``--pretrained`` evaluates an agent shipped
+inside the package (:mod:`mjx_posture.pretrained`), with no run or training needed.
 
 Standing duration: seconds until the episode first ends by a fall (pelvis below 0.6 m,
 or rolled beyond the env's ``termination_roll_deg``; exact to the 0.01 s control step),
@@ -61,6 +63,9 @@ def parse_args(argv=None):
     g.add_argument("--compare", nargs="+", metavar="RUN[:CHECKPOINT]",
                    help="several agents side by side: runs, each optionally with its own "
                         "checkpoint (runs/it:best_median10 runs/it:refine_best_reward)")
+    g.add_argument("--pretrained", nargs="?", const="clone_es", metavar="NAME",
+                   help="an agent shipped in the package (default clone_es; python -m "
+                        "mjx_posture.pretrained --list)")
     ap.add_argument("--checkpoint", default="best_median10", help="checkpoint name (default best_median10)")
     ap.add_argument("--protocol", default="all", help=f"all or one of: {', '.join(PROTOCOLS)} (comma-separated ok)")
     ap.add_argument("--horizon", type=float, default=600.0, help="seconds per test (default 600)")
@@ -172,9 +177,13 @@ def load_agent(run: Path, checkpoint: str):
     import jax
 
     from mjx_posture import checkpoint as ck
-    from mjx_posture import controllers
+    from mjx_posture import controllers, pretrained
     from mjx_posture.config import EnvConfig
+    from mjx_posture.pretrained import is_pretrained_file
 
+    if is_pretrained_file(run):
+        agent, actors, norm, cfg, meta = pretrained.load(run)
+        return agent, actors, norm, cfg.env, cfg.seed, meta
     if is_controller_run(run):
         ctrl, params, _ = controllers.load(run / "controller.npz")
         es_args = run / "es.json"
@@ -223,9 +232,19 @@ def main(argv=None):
     from mjx_posture import checkpoint as ck
 
     protocols = protocols_from(args.protocol)
-    agents = agents_from([args.run] if args.run else args.compare, args.checkpoint)
+    if args.pretrained:
+        from mjx_posture import pretrained
+
+        try:
+            agents = [(pretrained.path(args.pretrained), "pretrained", f"pretrained:{args.pretrained}")]
+        except FileNotFoundError as e:
+            raise SystemExit(f"--pretrained: {e}") from None
+    else:
+        agents = agents_from([args.run] if args.run else args.compare, args.checkpoint)
+    from mjx_posture.pretrained import is_pretrained_file
+
     for r, name, _ in agents:
-        if is_controller_run(r) or is_ppo_run(r):
+        if is_controller_run(r) or is_ppo_run(r) or is_pretrained_file(r):
             continue
         if not (r / "config.yaml").is_file():
             raise SystemExit(f"{r}: not a training run (config.yaml), an ES run (controller.npz) "

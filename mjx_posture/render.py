@@ -1,6 +1,7 @@
 """Offscreen MuJoCo video of an episode, muscles coloured by activation.
 
     python -m mjx_posture.render --run runs/NAME [--checkpoint best_median10]
+    python -m mjx_posture.render --pretrained [NAME]   (an agent shipped in the package)
         [--drop 0.02] [--incline-forward 0] [--incline-lateral 0] [--seconds 10]
         [--width 640 --height 480] [--fps 50] --out video.mp4
 
@@ -90,7 +91,10 @@ def render_episode(ep: dict, out: Path, width: int = 640, height: int = 480, fps
 def main(argv=None):
     ap = argparse.ArgumentParser(prog="python -m mjx_posture.render", description=__doc__,
                                  formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("--run", type=Path, required=True)
+    src = ap.add_mutually_exclusive_group(required=True)
+    src.add_argument("--run", type=Path, help="a training run")
+    src.add_argument("--pretrained", nargs="?", const="clone_es", metavar="NAME",
+                     help="an agent shipped in the package (default clone_es)")
     ap.add_argument("--checkpoint", default="best_median10")
     ap.add_argument("--seed-index", type=int, default=0, help="which training seed of the run")
     ap.add_argument("--drop", type=float, default=0.02, help="drop height (m)")
@@ -114,10 +118,18 @@ def main(argv=None):
     from mjx_posture.scenario import Scenario
     from mjx_posture.trials import record_episode
 
-    have = ck.available(args.run)
-    if args.checkpoint not in have:
-        raise SystemExit(f"{args.run}: no checkpoint {args.checkpoint!r}; available: {', '.join(have) or 'none'}")
-    agent, actors, norm, cfg, _ = ck.load_policy(args.run, args.checkpoint)
+    if args.pretrained:
+        from mjx_posture import pretrained
+
+        try:
+            agent, actors, norm, cfg, _ = pretrained.load(args.pretrained)
+        except FileNotFoundError as e:
+            raise SystemExit(f"--pretrained: {e}") from None
+    else:
+        have = ck.available(args.run)
+        if args.checkpoint not in have:
+            raise SystemExit(f"{args.run}: no checkpoint {args.checkpoint!r}; available: {', '.join(have) or 'none'}")
+        agent, actors, norm, cfg, _ = ck.load_policy(args.run, args.checkpoint)
     n = jax.tree_util.tree_leaves(actors)[0].shape[0]
     if not 0 <= args.seed_index < n:
         raise SystemExit(f"--seed-index {args.seed_index}: the run has seeds 0..{n - 1}")

@@ -232,3 +232,47 @@ def test_missing_checkpoint_and_unknown_protocol(smoke_run, tmp_path):
         evaluate.agents_from([str(run), str(run)], "best_median10")
     with pytest.raises(SystemExit, match=r"no checkpoint 'nope'; available"):
         render.main(["--run", str(run), "--checkpoint", "nope", "--out", str(tmp_path / "x.mp4")])
+
+
+def test_the_shipped_agent_stands_on_a_fresh_install(tmp_path, capsys):
+    # The package's own agent (mjx_posture.pretrained): no run, no training. Horizon 5 s
+    # and the 3 s episode, as above: the same compiled programs (the same networks).
+    from mjx_posture import evaluate, pretrained, render
+
+    assert "clone_es" in pretrained.available()
+    out = tmp_path / "pre"
+    assert evaluate.main(["--pretrained", "--protocol", "drop", "--horizon", "5", "--per-condition", "1",
+                          "--seeds", "10638", "--episode-seconds", str(EPISODE_SECONDS), "--no-figures",
+                          "--strict", "--out", str(out)]) == 0
+    res = json.loads((out / "results.json").read_text())["pretrained:clone_es"]
+    drop = res["protocols"]["drop"]
+    assert drop["min"] == 5.0 and drop.get("nonfinite", 0) == 0 and drop.get("implausible", 0) == 0
+    assert res["meta"]["checkpoint"] == "pretrained:clone_es"
+    video = tmp_path / "pre.mp4"
+    assert render.main(["--pretrained", "--drop", str(EPISODE_DROP), "--seconds", str(EPISODE_SECONDS),
+                        "--width", "160", "--height", "120", "--out", str(video)]) == 0
+    assert "stood" in capsys.readouterr().out
+    with pytest.raises(SystemExit, match=r"no pretrained agent 'nope'; available: clone_es"):
+        evaluate.main(["--pretrained", "nope", "--out", str(tmp_path)])
+    # Exactly the cloned run's parameters.
+    agent, actors, norm, cfg, meta = pretrained.load()
+    assert jax.tree_util.tree_leaves(actors)[0].shape[0] == 1 and norm.mean.shape == (1, 169)
+    assert meta["source_checkpoint"] == "imitation" and "DAgger" in meta["note"]
+
+
+def test_shipping_an_agent_keeps_its_parameters_exactly(smoke_run, tmp_path, capsys):
+    from mjx_posture import pretrained
+
+    run, _ = smoke_run
+    f = pretrained.export(f"{run}:best_median10", "mine", note="a smoke agent", directory=tmp_path)
+    agent, actors, norm, cfg, meta = pretrained.load(f)
+    _, want, want_norm, want_cfg, _ = ck.load_policy(run, "best_median10")
+    for a, b in zip(jax.tree_util.tree_leaves(actors), jax.tree_util.tree_leaves(want)):
+        np.testing.assert_array_equal(a, np.asarray(b)[:1])
+    np.testing.assert_array_equal(norm.var, np.asarray(want_norm.var)[:1])
+    assert cfg.network == want_cfg.network and cfg.num_seeds == 1
+    assert meta["note"] == "a smoke agent" and meta["checkpoint"] == "pretrained:mine"
+    with pytest.raises(ValueError, match=r"--seed-index 3: .* has seeds 0..0"):
+        pretrained.export(f"{run}:best_median10", "x", seed_index=3, directory=tmp_path)
+    assert pretrained.main(["--list"]) == 0
+    assert "clone_es: runs/bc2:imitation" in capsys.readouterr().out

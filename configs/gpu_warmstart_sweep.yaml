@@ -1,0 +1,34 @@
+# The warm start of gpu_warmstart.yaml as a sweep in one program (mjx_posture.sweep):
+# what lets DDPG fine-tune the cloned actor without losing it? The actor's learning rate
+# (how fast it follows the critic) against the discount (how far the critic must see,
+# hence how long it takes to fit: ~1 / (1 - gamma) steps of bootstrapping). Half the
+# envs and half the updates per step of gpu_warmstart (the same updates per env step),
+# so that its four agents fit one 10-minute GPU command.
+#   bash benchmarks/gpu_warmstart.sh runs/ws_sweep 300   (CONFIG=gpu_warmstart_sweep)
+name: gpu_warmstart_sweep
+seed: 107
+num_envs: 512
+chunk_steps: 50
+env:
+  time_limit: 10.0
+  drop_height: {uniform: [0.0, 0.1]}
+ddpg:
+  batch_size: 4096
+  buffer_size: 1000000
+  warmup_steps: 0
+  updates_per_step: 8
+  actor_lr: 0.0001
+  critic_lr: 0.0003
+  noise_sigma: 0.04
+sweep:
+  ddpg.actor_lr: [1.0e-5, 1.0e-4]
+  ddpg.gamma: [0.95, 0.99]
+stages:
+  - name: critic_warmup
+    episodes: 1000000000
+    env_steps: 1250000
+    train: [critic]
+    init_from: runs/bc:imitation
+  - name: finetune
+    episodes: 1000000000
+    env_steps: 10000000
