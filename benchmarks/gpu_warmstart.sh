@@ -22,10 +22,10 @@ for seed in sorted({r["seed"] for r in rows}, key=int):  # ~12 rows per agent, i
               r["standing_time_mean"][:6], r["episode_return_mean"][:7], r["q_mean"][:7],
               r["mc_return_mean"][:7], r["q_start_mean"][:7], r["critic_loss"][:7], r["wall_s"])
 P
-for ck in latest ${EVAL_ALSO:-finetune_best_median10}; do
+for ck in latest ${EVAL_ALSO-finetune_best_median10}; do
   [ -d "$RUN/checkpoints/$ck" ] || continue
   python3 -m mjx_posture.evaluate --run "$RUN" --checkpoint $ck --protocol drop --horizon 60 \
-    --per-condition 4 --block 512 --no-figures --out "$RUN/eval_drop60_$ck" 2>&1 | grep -v -i warp | tail -8
+    --per-condition ${EVAL_PER:-4} --block 512 --no-figures --out "$RUN/eval_drop60_$ck" 2>&1 | grep -v -i warp | tail -8
 done
 # Files come back at most 16 MiB each: the run's record in one, each kept checkpoint in
 # its own (latest, with the replay, stays on the machine).
