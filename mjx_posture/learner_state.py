@@ -145,7 +145,7 @@ def from_named(named: dict, template):
             + (f"; missing: {head(missing)}" if missing else "")
             + (f"; unexpected: {head(extra)}" if extra else "")
             + (f"; wrong shape: {head(wrong)}" if wrong else "")
-            + " (a different config, e.g. num_envs, network sizes or num_seeds, or another "
+            + " (a different config, e.g. num_envs, network sizes, num_seeds or sweep, or another "
               "version of mjx_posture)")
     return jax.tree_util.tree_unflatten(treedef, out)
 

@@ -188,7 +188,8 @@ def es_curve(csv_path: Path, out: Path, title: str = "") -> Path:
 
 def training_curve(csv_path: Path, out: Path, title: str = "") -> Path:
     """Mean standing time of the finished training episodes per chunk against env steps,
-    one line per seed, with the stage changes marked (``metrics.csv`` of a training run).
+    one line per seed (per agent of a sweep, labelled by its values), with the stage
+    changes marked (``metrics.csv`` of a training run).
     Training episodes carry exploration noise: this is the behaviour policy's curve."""
     plt = _plt()
     by_seed = _rows_by(csv_path, "seed")
@@ -198,7 +199,9 @@ def training_curve(csv_path: Path, out: Path, title: str = "") -> Path:
                if r["standing_time_mean"] not in ("", "nan")]
         if pts:
             x, y = np.array(pts).T
-            ax.plot(x, y, color=f"C{i}", lw=1, label=f"seed index {seed}")
+            variant = rows[0].get("variant") or ""  # a sweep's agent: its values
+            ax.plot(x, y, color=f"C{i % 10}", lw=1,
+                    label=f"{variant}, agent {seed}" if variant else f"seed index {seed}")
     rows = next(iter(by_seed.values()))
     for a, b in zip(rows, rows[1:]):  # stage changes of the first seed
         if a["stage"] != b["stage"]:
