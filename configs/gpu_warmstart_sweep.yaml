@@ -1,10 +1,11 @@
 # The warm start of gpu_warmstart.yaml as a sweep in one program (mjx_posture.sweep):
-# what lets DDPG fine-tune the cloned actor without losing it? The actor's learning rate
-# (how fast it follows the critic) against the discount (how far the critic must see,
-# hence how long it takes to fit: ~1 / (1 - gamma) steps of bootstrapping). Half the
-# envs and half the updates per step of gpu_warmstart (the same updates per env step),
-# so that its four agents fit one 10-minute GPU command.
-#   bash benchmarks/gpu_warmstart.sh runs/ws_sweep 300   (CONFIG=gpu_warmstart_sweep)
+# what lets DDPG fine-tune the cloned actor without losing it? The target networks' rate
+# tau against the actor's learning rate. On the CPU (RESULTS.md) the critic's Q grew in
+# proportion to tau (after 996 updates: 8.6, 30 and 66 at tau 0.005, 0.02 and 0.05,
+# against returns of ~100-170): the critic-only warm-up is limited by the target network,
+# not by the data. Half the envs and half the updates per step of gpu_warmstart (the same
+# updates per env step), so that its four agents fit one 10-minute GPU command.
+#   CONFIG=gpu_warmstart_sweep EVAL_ALSO= EVAL_PER=2 bash benchmarks/gpu_warmstart.sh runs/ws_sweep 280
 name: gpu_warmstart_sweep
 seed: 107
 num_envs: 512
@@ -21,8 +22,8 @@ ddpg:
   critic_lr: 0.0003
   noise_sigma: 0.04
 sweep:
+  ddpg.tau: [0.005, 0.05]
   ddpg.actor_lr: [1.0e-5, 1.0e-4]
-  ddpg.gamma: [0.95, 0.99]
 stages:
   - name: critic_warmup
     episodes: 1000000000
