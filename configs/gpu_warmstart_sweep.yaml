@@ -1,10 +1,13 @@
 # The warm start of gpu_warmstart.yaml as a sweep in one program (mjx_posture.sweep):
 # what lets DDPG fine-tune the cloned actor without losing it? The target networks' rate
-# tau against the actor's learning rate. On the CPU (RESULTS.md) the critic's Q grew in
-# proportion to tau (after 996 updates: 8.6, 30 and 66 at tau 0.005, 0.02 and 0.05,
-# against returns of ~100-170): the critic-only warm-up is limited by the target network,
-# not by the data. Half the envs and half the updates per step of gpu_warmstart (the same
-# updates per env step), so that its four agents fit one 10-minute GPU command.
+# tau against the actor's learning rate, with TD3's three changes on. On the CPU
+# (RESULTS.md) the critic's Q grew in proportion to tau during the critic-only warm-up
+# (after 996 updates: 8.6, 30 and 66 at tau 0.005, 0.02 and 0.05, against returns of
+# ~100-170): that stage is limited by the target network, not by the data. But with the
+# paper's single critic, tau 0.05 then let Q run away to ~1e5 as soon as the actor
+# trained; clipped double-Q and target smoothing are what TD3 has against that. Half the
+# envs and half the updates per step of gpu_warmstart (the same updates per env step),
+# so that its four agents fit one 10-minute GPU command.
 #   CONFIG=gpu_warmstart_sweep EVAL_ALSO= EVAL_PER=2 bash benchmarks/gpu_warmstart.sh runs/ws_sweep 280
 name: gpu_warmstart_sweep
 seed: 107
@@ -21,13 +24,16 @@ ddpg:
   actor_lr: 0.0001
   critic_lr: 0.0003
   noise_sigma: 0.04
+  twin_critics: true
+  target_noise: 0.1
+  policy_delay: 2
 sweep:
   ddpg.tau: [0.005, 0.05]
   ddpg.actor_lr: [1.0e-5, 1.0e-4]
 stages:
   - name: critic_warmup
     episodes: 1000000000
-    env_steps: 1250000
+    env_steps: 500000       # ~7.8k critic updates: Q fits at tau 0.05 (CPU: ~3k)
     train: [critic]
     init_from: runs/bc:imitation
   - name: finetune
