@@ -3,11 +3,12 @@
 # tau against the actor's learning rate, with TD3's three changes on. On the CPU
 # (RESULTS.md) the critic's Q grew in proportion to tau during the critic-only warm-up
 # (after 996 updates: 8.6, 30 and 66 at tau 0.005, 0.02 and 0.05, against returns of
-# ~100-170): that stage is limited by the target network, not by the data. But with the
-# paper's single critic, tau 0.05 then let Q run away to ~1e5 as soon as the actor
-# trained; clipped double-Q and target smoothing are what TD3 has against that. Half the
-# envs and half the updates per step of gpu_warmstart (the same updates per env step),
-# so that its four agents fit one 10-minute GPU command.
+# ~100-170): that stage is limited by the target network, not by the data. But tau 0.05
+# then ran Q away as soon as the actor trained, with one critic or with TD3's changes,
+# and at tau 0.005 the actor fell before Q was fitted. This asks whether that holds at
+# GPU scale (8x the envs, so far more distinct data per update). Half the envs and half
+# the updates per step of gpu_warmstart (the same updates per env step), so that its
+# four agents fit one 10-minute GPU command.
 #   CONFIG=gpu_warmstart_sweep EVAL_ALSO= EVAL_PER=2 bash benchmarks/gpu_warmstart.sh runs/ws_sweep 280
 name: gpu_warmstart_sweep
 seed: 107
