@@ -155,8 +155,9 @@ class DDPG:
     def update(self, ts: TrainState, batch: Transition, spec: schedule.StageSpec, active, key=None,
                hp: HParams | None = None):
         """One critic + one actor gradient step (masked by the stage), soft targets.
-        ``key`` draws the target-policy noise: needed when ``key`` is given or
-        ``target_noise`` > 0 (with a key and ``hp.target_noise`` 0 the noise is zero)."""
+        ``key`` draws the target-policy noise: required when ``target_noise`` > 0. The
+        training loop passes one whenever any agent of a sweep smooths its targets; an
+        agent whose ``hp.target_noise`` is 0 then adds exactly zero."""
         c = self.cfg
         hp = self.hp if hp is None else hp
         next_a = self.policy(ts.actor_target, ts.norm, batch.next_obs)
