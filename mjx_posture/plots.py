@@ -157,6 +157,19 @@ def coordinator(ep, label, out: Path):
     plt.close(fig)
 
 
+def _save_curve(plt, fig, ax, out: Path, xlabel: str, ylabel: str, title: str, legend: bool = True) -> Path:
+    """The learning curves' common finish: axes labels, title, grid, file."""
+    ax.set_xlabel(xlabel)
+    ax.set_ylabel(ylabel)
+    ax.set_title(title)
+    if legend:
+        ax.legend(fontsize=8)
+    ax.grid(alpha=0.3)
+    fig.savefig(out, dpi=100, bbox_inches="tight")
+    plt.close(fig)
+    return Path(out)
+
+
 def es_curve(csv_path: Path, out: Path, title: str = "") -> Path:
     """Fitness of the population (mean, best member) and of the mean controller, and the
     episode horizon, against wall-clock time (``es.csv`` of :mod:`mjx_posture.es`); one
@@ -175,15 +188,9 @@ def es_curve(csv_path: Path, out: Path, title: str = "") -> Path:
             ax.plot(t, col["fitness_mean"], color="tab:blue", label="population mean")
         ax.plot(t, col["centre_fitness"], color="tab:red" if one else f"C{i}", lw=1,
                 label="mean controller" if one else f"mean controller, seed {seed}")
-    ax.set_xlabel("wall-clock (s)")
-    ax.set_ylabel("standing (s)")
     n_gen = len(next(iter(by_seed.values())))
-    ax.set_title(title or f"ES: {n_gen} generations, {len(by_seed)} seed(s)")
-    ax.legend(fontsize=8)
-    ax.grid(alpha=0.3)
-    fig.savefig(out, dpi=100, bbox_inches="tight")
-    plt.close(fig)
-    return Path(out)
+    return _save_curve(plt, fig, ax, out, "wall-clock (s)", "standing (s)",
+                       title or f"ES: {n_gen} generations, {len(by_seed)} seed(s)")
 
 
 def training_curve(csv_path: Path, out: Path, title: str = "") -> Path:
@@ -207,14 +214,8 @@ def training_curve(csv_path: Path, out: Path, title: str = "") -> Path:
         if a["stage"] != b["stage"]:
             ax.axvline(int(b["env_steps"]), color="k", ls=":", lw=0.8)
             ax.text(int(b["env_steps"]), ax.get_ylim()[1], f" {b['stage']}", fontsize=7, va="top")
-    ax.set_xlabel("env steps per seed")
-    ax.set_ylabel("standing (s), training episodes")
-    ax.set_title(title or f"DDPG: {len(by_seed)} seed(s)")
-    ax.legend(fontsize=8)
-    ax.grid(alpha=0.3)
-    fig.savefig(out, dpi=100, bbox_inches="tight")
-    plt.close(fig)
-    return Path(out)
+    return _save_curve(plt, fig, ax, out, "env steps per seed", "standing (s), training episodes",
+                       title or f"DDPG: {len(by_seed)} seed(s)")
 
 
 def ppo_curve(csv_path: Path, out: Path, title: str = "") -> Path:
@@ -225,13 +226,8 @@ def ppo_curve(csv_path: Path, out: Path, title: str = "") -> Path:
     x = np.array([int(r["env_steps"]) for r in rows])
     fig, ax = plt.subplots(figsize=(7, 3.6))
     ax.plot(x, [float(r["episode_standing_s"]) for r in rows], "o-", color="tab:purple", lw=1)
-    ax.set_xlabel("env steps")
-    ax.set_ylabel("standing (s), evaluation episodes")
-    ax.set_title(title or "Brax PPO")
-    ax.grid(alpha=0.3)
-    fig.savefig(out, dpi=100, bbox_inches="tight")
-    plt.close(fig)
-    return Path(out)
+    return _save_curve(plt, fig, ax, out, "env steps", "standing (s), evaluation episodes",
+                       title or "Brax PPO", legend=False)
 
 
 def _rows_by(csv_path: Path, key: str) -> dict:

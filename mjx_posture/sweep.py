@@ -100,11 +100,15 @@ def hparams(cfg) -> HParams:
     return jax.tree_util.tree_map(lambda *x: jnp.stack(x), *rows)
 
 
+def variant_label(cfg, i: int) -> str:
+    """Agent ``i``'s swept values: ``ddpg.actor_lr=0.0003, ddpg.gamma=0.9`` ("" without a
+    sweep; metrics.csv's ``variant`` column)."""
+    return ", ".join(f"{k}={val:g}" for k, val in variants(cfg)[agent_index(cfg, i)[0]].items())
+
+
 def describe(cfg, i: int) -> str:
-    """What agent ``i`` is, for logs and reports: ``ddpg.actor_lr=0.0003, seed 1``."""
-    v, s = agent_index(cfg, i)
-    parts = [f"{k}={val:g}" for k, val in variants(cfg)[v].items()]
-    return ", ".join(parts + [f"seed {s}"])
+    """What agent ``i`` is, for reports: ``ddpg.actor_lr=0.0003, seed 1``."""
+    return ", ".join([p for p in (variant_label(cfg, i),) if p] + [f"seed {agent_index(cfg, i)[1]}"])
 
 
 def needs_target_noise(cfg) -> bool:

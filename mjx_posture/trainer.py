@@ -49,8 +49,7 @@ class Trainer(TrainerCheckpoints):
         keys = jax.vmap(lambda i: jax.random.fold_in(jax.random.PRNGKey(cfg.seed), i))(
             jnp.arange(S) % cfg.num_seeds)
         self.hparams = jax.device_put(sw.hparams(cfg))
-        self.variant_names = [", ".join(f"{k}={v:g}" for k, v in sw.variants(cfg)[sw.agent_index(cfg, i)[0]].items())
-                              for i in range(S)]
+        self.variant_names = [sw.variant_label(cfg, i) for i in range(S)]
         self._keys = keys
         self.carry_sharding = None
         if self.mesh is not None:

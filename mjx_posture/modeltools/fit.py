@@ -157,12 +157,12 @@ class PathData:
         return L, np.stack(r, axis=1)
 
 
-def site_path_lengths(points, sets):
+def site_path_lengths(points, sets: Poses):
     """MTU length through fixed sites [(body, loc_os)] for a list of hinge poses."""
     acc = 0.0
     prev = None
     for body, loc in points:
-        R, t = sets.stacked(body) if isinstance(sets, Poses) else Poses(sets).stacked(body)
+        R, t = sets.stacked(body)
         x = t + R @ np.asarray(loc)
         if prev is not None:
             acc = acc + np.linalg.norm(x - prev, axis=1)
