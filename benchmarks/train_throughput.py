@@ -24,28 +24,27 @@ def bench(cfg, repeats: int, devices: int) -> dict:
     import jax
     import numpy as np
 
-    from mjx_posture import schedule
     from mjx_posture import sweep as sw
     from mjx_posture.learner import build, carry_shardings, make_mesh
 
     mesh = make_mesh(devices, cfg.num_envs, cfg.ddpg.batch_size)
-    _, _, init, chunk, _ = build(cfg, mesh=mesh)
-    spec = jax.tree_util.tree_map(lambda x: x[None], schedule.StageSpec.from_config(cfg.stages[0]))
+    learner = build(cfg, mesh=mesh)
     keys = jax.random.PRNGKey(0)[None]
     hp = jax.tree_util.tree_map(lambda x: x[None], sw.HParams.of(cfg.ddpg))
-    sh = None if mesh is None else carry_shardings(jax.eval_shape(jax.vmap(init), keys), mesh)
-    carry = jax.jit(jax.vmap(init), out_shardings=sh)(keys)
+    sh = None if mesh is None else carry_shardings(jax.eval_shape(jax.vmap(learner.init), keys), mesh)
+    carry = jax.jit(jax.vmap(learner.init), out_shardings=sh)(keys)
     t0 = time.perf_counter()
-    fn = jax.jit(jax.vmap(chunk), donate_argnums=0, in_shardings=None if sh is None else (sh, None, None),
-                 out_shardings=None if sh is None else (sh, None)).lower(carry, spec, hp).compile()
+    fn = jax.jit(jax.vmap(learner.chunk, in_axes=(0, None, 0, 0)), donate_argnums=0,
+                 in_shardings=None if sh is None else (sh, None, None, None),
+                 out_shardings=None if sh is None else (sh, None, None)).lower(carry, learner.plan, hp, {}).compile()
     compile_s = time.perf_counter() - t0
     for _ in range(2):  # past warm-up and a first batch in the buffer: updates run from here on
-        carry, stats = fn(carry, spec, hp)
+        carry, stats, _ = fn(carry, learner.plan, hp, {})
     jax.block_until_ready(carry)
     times, ups = [], []
     for _ in range(repeats):
         t0 = time.perf_counter()
-        carry, stats = fn(carry, spec, hp)
+        carry, stats, _ = fn(carry, learner.plan, hp, {})
         jax.block_until_ready(carry)
         times.append(time.perf_counter() - t0)
         ups.append(int(np.asarray(stats["updates"]).sum()))

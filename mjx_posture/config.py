@@ -166,6 +166,15 @@ class DDPGConfig:
     # Ours, not the paper's (1 = its rewards): the learner's rewards are the env's times
     # this (replay, targets, Q). Episode returns in metrics.csv stay the env's.
     reward_scale: float = 1.0
+    # Ours (TD3+BC, Fujimoto & Gu 2021; 0 = the paper's actor loss): the actor's loss
+    # becomes -Q / mean|Q| + bc_weight * mean (pi(s) - a)^2 over the batch, a pull toward
+    # the replay's actions that keeps a warm-started actor near its data while the critic
+    # is fitted. TD3+BC's alpha 2.5 is bc_weight 0.4.
+    bc_weight: float = 0.0
+    # Ours: the same pull toward the actor the warm start loaded (a stage's init_from),
+    # fixed, where bc_weight's target drifts with the replay: + anchor_weight * mean
+    # (pi(s) - pi_0(s))^2, Q scaled as above.
+    anchor_weight: float = 0.0
 
 
 # What a stage can train (StageConfig.train): the actor's four parts, the critic, and the
@@ -188,9 +197,13 @@ class StageConfig:
     cycle_policies: bool = False  # only one sub-policy trainable at a time, cycling
     cycle_every: int = 5000  # gradient updates per active sub-policy when cycling
     selection: Literal["stage1", "reward"] = "stage1"  # checkpoint rules (see train.py)
-    # Start the stage from a policy checkpoint's actor and normaliser: NAME of this run
-    # (e.g. best_median10) or RUN_DIR:NAME of another (e.g. runs/bc:imitation, a warm start).
+    # Start the stage from a policy checkpoint's actor and normaliser: a best point of the
+    # previous stage (e.g. best_median10, refine_best_reward) or RUN_DIR:NAME of another
+    # run (e.g. runs/bc:imitation, a warm start).
     init_from: str = ""
+    # Ours: the target networks' rate in this stage (0 = ddpg.tau, or the sweep's), e.g. a
+    # fast target while only the critic trains and the paper's slow one after.
+    tau: float = 0.0
 
 
 @dataclass(frozen=True)
@@ -270,6 +283,8 @@ def validate(obj, where: str = "") -> None:
         _check(obj.target_noise_clip >= 0, p + "target_noise_clip", "must be >= 0")
         _check(obj.policy_delay >= 1, p + "policy_delay", "must be >= 1")
         _check(obj.reward_scale > 0, p + "reward_scale", f"must be > 0, got {obj.reward_scale}")
+        _check(obj.bc_weight >= 0, p + "bc_weight", f"must be >= 0, got {obj.bc_weight}")
+        _check(obj.anchor_weight >= 0, p + "anchor_weight", f"must be >= 0, got {obj.anchor_weight}")
     elif isinstance(obj, StageConfig):
         bad = sorted(set(obj.train) - set(PARTS))
         _check(not bad, p + "train", f"unknown part(s) {bad}; allowed: {list(PARTS)}")
@@ -279,6 +294,7 @@ def validate(obj, where: str = "") -> None:
         _check(obj.episodes >= 1, p + "episodes", "must be >= 1")
         _check(obj.env_steps >= 0, p + "env_steps", "must be >= 0")
         _check(obj.cycle_every >= 1, p + "cycle_every", "must be >= 1")
+        _check(0 <= obj.tau <= 1, p + "tau", f"must be in [0, 1] (0: ddpg.tau), got {obj.tau}")
         _check(not obj.cycle_policies or "policies" in obj.train, p + "cycle_policies",
                "cycling needs 'policies' in train")
     elif isinstance(obj, TrainConfig):
@@ -291,6 +307,13 @@ def validate(obj, where: str = "") -> None:
         _check(not obj.stages[0].init_from or ":" in obj.stages[0].init_from, p + "stages[0].init_from",
                "the first stage has no checkpoint of its own run to start from: leave it empty, "
                "or warm-start from another run's policy checkpoint as RUN_DIR:NAME")
+        from mjx_posture.schedule import own_init_rule
+
+        for i in range(1, len(obj.stages)):
+            try:
+                own_init_rule(obj, i)
+            except ValueError as e:
+                raise ConfigError(f"{p}stages[{i}].init_from: {e}") from None
         _check(obj.ddpg.buffer_size >= obj.num_envs, p + "ddpg.buffer_size",
                f"must hold at least one batch of transitions (num_envs = {obj.num_envs})")
         if obj.sweep:

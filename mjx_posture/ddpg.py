@@ -69,6 +69,7 @@ class TrainState:
     critic_opt: optax.OptState
     norm: Normalizer
     updates: jax.Array  # gradient updates done (all stages)
+    anchor: dict  # the actor a warm start loaded (ddpg.anchor_weight pulls toward it)
 
 
 class DDPG:
@@ -108,7 +109,7 @@ class DDPG:
             critic = self.critic.init(kc, obs, act)["params"]
         return TrainState(actor, critic, actor, critic, self.actor_tx.init(actor),
                           self.critic_tx.init(critic), Normalizer.create(self.obs_size),
-                          jnp.zeros((), jnp.int32))
+                          jnp.zeros((), jnp.int32), actor)
 
     # ---------------------------------------------------------------------- acting
     def policy(self, actor_params, norm: Normalizer, obs, details: bool = False):
@@ -189,9 +190,19 @@ class DDPG:
 
         def actor_loss(p):
             a = self.policy(p, ts.norm, batch.obs)
-            return -jnp.sum(w * self._q(critic, ts.norm, batch.obs, a))
+            q = self._q(critic, ts.norm, batch.obs, a)
+            bc = jnp.sum(w * jnp.mean((a - batch.action) ** 2, axis=-1))
+            a0 = jax.lax.stop_gradient(self.policy(ts.anchor, ts.norm, batch.obs))
+            drift = jnp.sum(w * jnp.mean((a - a0) ** 2, axis=-1))
+            # TD3+BC divides Q by its batch magnitude so that the weights mean the same at
+            # any reward scale; with both weights 0 the loss is the paper's -Q, unscaled.
+            q_abs = jax.lax.stop_gradient(jnp.sum(w * jnp.abs(q)))
+            pulled = (hp.bc_weight > 0) | (hp.anchor_weight > 0)
+            scale = jnp.where(pulled, 1.0 / jnp.maximum(q_abs, 1e-6), 1.0)
+            loss = -jnp.sum(w * q) * scale + hp.bc_weight * bc + hp.anchor_weight * drift
+            return loss, (bc, drift)
 
-        a_loss, a_grad = jax.value_and_grad(actor_loss)(ts.actor)
+        (a_loss, (bc_mse, drift)), a_grad = jax.value_and_grad(actor_loss, has_aux=True)(ts.actor)
         a_upd, a_opt = self.actor_tx.update(a_grad, ts.actor_opt, ts.actor)
         a_upd = jax.tree_util.tree_map(lambda u: hp.actor_lr * u, a_upd)
         # Delayed policy updates: the actor and the targets move on every policy_delay-th
@@ -201,10 +212,13 @@ class DDPG:
         actor = schedule.keep_frozen(optax.apply_updates(ts.actor, a_upd), ts.actor, a_mask)
         actor_opt = schedule.keep_frozen_opt_state(a_opt, ts.actor_opt, a_mask, ts.actor)
 
+        tau = jnp.where(spec.tau > 0, spec.tau, hp.tau)
+
         def soft(t, o):
             return jax.tree_util.tree_map(lambda new, old: jnp.where(delayed, new, old),
-                                          optax.incremental_update(o, t, hp.tau), t)
+                                          optax.incremental_update(o, t, tau), t)
         new = ts.replace(actor=actor, critic=critic, actor_target=soft(ts.actor_target, actor),
                          critic_target=soft(ts.critic_target, critic), actor_opt=actor_opt,
                          critic_opt=critic_opt, updates=ts.updates + 1)
-        return new, dict(critic_loss=c_loss, actor_loss=a_loss, q_mean=jnp.sum(w * q))
+        return new, dict(critic_loss=c_loss, actor_loss=a_loss, q_mean=jnp.sum(w * q), bc_mse=bc_mse,
+                         anchor_mse=drift)

@@ -1,22 +1,48 @@
 """The compiled training loop: one ``lax.scan`` chunk of DDPG iterations on the device.
 
-:func:`build` returns the pure functions the trainer compiles: ``init(key)`` makes a
-seed's :class:`~mjx_posture.learner_state.LearnerState`; ``chunk(state, spec, hp)`` runs
-``chunk_steps`` iterations, each (1) acting in ``num_envs`` environments with exploration
-noise, (2) stepping them (auto-reset), (3) writing the transitions to the device replay
-buffer, (4) doing ``updates_per_step`` masked DDPG updates, and (5) tracking the paper's
-checkpoint-selection rules and the diagnostics (:mod:`mjx_posture.diagnostics`) at every
-episode end. ``hp`` (:class:`~mjx_posture.sweep.HParams`) holds the agent's numeric DDPG
-settings as traced values; the trainer vmaps ``num_seeds`` agents, times the variants of
-a sweep (:mod:`mjx_posture.sweep`), side by side. :func:`make_mesh` and
-:func:`carry_shardings` place the state on several devices.
+:func:`build` returns a :class:`Learner` of pure functions the trainer compiles:
+``init(key)`` makes a seed's :class:`~mjx_posture.learner_state.LearnerState`;
+``chunk(state, plan, hp, sources)`` runs ``chunk_steps`` iterations, each (1) acting in
+``num_envs`` environments with exploration noise, (2) stepping them (auto-reset), (3)
+writing the transitions to the device replay buffer, (4) doing ``updates_per_step``
+masked DDPG updates, and (5) tracking the paper's checkpoint-selection rules and the
+diagnostics (:mod:`mjx_posture.diagnostics`) at every episode end; then (6) it runs the
+stage machine: a stage whose budget is spent ends, and the next begins from its
+``init_from`` (:class:`~mjx_posture.schedule.StagePlan`), all as traced selects, so the
+host only reports and writes checkpoints. ``hp`` (:class:`~mjx_posture.sweep.HParams`)
+holds the agent's numeric DDPG settings as traced values; the trainer vmaps
+``num_seeds`` agents, times the variants of a sweep (:mod:`mjx_posture.sweep`), side by
+side. :func:`make_mesh` and :func:`carry_shardings` place the state on several devices.
 """
 
 from __future__ import annotations
 
+from typing import Any, Callable, NamedTuple
 
-def build(cfg, env=None, mesh=None):
-    """Build (env, agent, init_fn, chunk_fn, reset_best_fn) for a TrainConfig.
+# What DDPG.update reports per gradient update, summed over a chunk's updates.
+LOSSES = ("critic_loss", "actor_loss", "q_mean", "bc_mse", "anchor_mse")
+
+
+class Learner(NamedTuple):
+    """What :func:`build` returns: the env and the agent, the pure functions to compile
+    (one agent's; the trainer vmaps them) and the stage plan they take."""
+
+    env: Any
+    agent: Any  # ddpg.DDPG
+    init: Callable  # init(key) -> LearnerState
+    # chunk(state, plan, hp, sources) -> (state, stats, ends): cfg.chunk_steps iterations,
+    # then the stage machine. The plan is data (not vmapped): runs that differ only in
+    # their stages' budgets and trained parts share one program. ``sources``:
+    # {str(stage): Policy} of the stages that start from another run's checkpoint
+    # (RUN_DIR:NAME). ``ends``: the policy and the best points as they were before the
+    # stage machine moved (what the host checkpoints).
+    chunk: Callable
+    start: Callable  # start(state, policy) -> state: begin the first stage from a Policy
+    plan: Any  # schedule.StagePlan: the stages the chunk steps through
+
+
+def build(cfg, env=None, mesh=None) -> Learner:
+    """Build the :class:`Learner` of a TrainConfig.
 
     ``env`` overrides the posture env (any object with the same interface, e.g.
     :class:`toy_env.PointReach`). With a ``mesh`` (axis ``"dev"``), each gradient
@@ -29,7 +55,7 @@ def build(cfg, env=None, mesh=None):
     from mjx_posture import sweep as sw
     from mjx_posture.ddpg import DDPG
     from mjx_posture.env import make_env
-    from mjx_posture.learner_state import Best, LearnerState
+    from mjx_posture.learner_state import Best, LearnerState, Policy
 
     if env is None:
         env = make_env(cfg.env, auto_reset=True)
@@ -66,16 +92,62 @@ def build(cfg, env=None, mesh=None):
                      buffer=replay.init(cfg.ddpg.buffer_size, n_env, env.observation_size,
                                         env.action_size),
                      noise=jnp.zeros((n_env, env.action_size)), key=k_loop,
-                     iterations=jnp.zeros((), jnp.int32), stage_updates=jnp.zeros((), jnp.int32),
+                     iterations=jnp.zeros((), jnp.int32), stage=jnp.zeros((), jnp.int32),
+                     stage_start_episodes=jnp.zeros((), jnp.int32),
+                     stage_start_iterations=jnp.zeros((), jnp.int32),
+                     finished=jnp.zeros((), bool), stage_updates=jnp.zeros((), jnp.int32),
                      episodes=jnp.zeros((), jnp.int32), ring=jnp.full((10,), neg),
                      best={n: fresh_best() for n in ("reward", "mean10", "median10")},
                      mc=diagnostics.MonteCarlo.create(n_env))
 
-    def reset_best(carry):
-        """New stage: forget the best points and the episode window."""
-        best = {n: b.replace(value=neg) for n, b in carry.best.items()}
-        return carry.replace(best=best, ring=jnp.full((10,), neg),
-                             stage_updates=jnp.zeros((), jnp.int32))
+    plan0 = schedule.StagePlan.from_config(cfg)
+    n_stages = len(cfg.stages)
+    own_rules = {i: schedule.own_init_rule(cfg, i) for i in range(1, n_stages)}
+
+    def load(ts, policy, take):
+        """Where ``take``: the actor, its target, its anchor (ddpg.anchor_weight) and the
+        normaliser become ``policy``'s. (The target too: bootstrapping through another
+        policy's target would value the wrong behaviour.)"""
+        sel = lambda new, old: jax.tree_util.tree_map(lambda a, b: jnp.where(take, a, b), new, old)  # noqa: E731
+        return ts.replace(actor=sel(policy.actor, ts.actor), actor_target=sel(policy.actor, ts.actor_target),
+                          anchor=sel(policy.actor, ts.anchor), norm=sel(policy.norm, ts.norm))
+
+    def start(carry, policy):
+        return carry.replace(ts=load(carry.ts, policy, jnp.asarray(True)))
+
+    def advance(carry, plan, sources):
+        """The stage machine, after each chunk: a stage whose budget is spent ends; the
+        next one begins (its best points and episode window forgotten, its ``init_from``
+        loaded), or the agent is finished."""
+        over, out_of_steps = schedule.stage_over(
+            plan, carry.stage, carry.episodes - carry.stage_start_episodes,
+            carry.iterations - carry.stage_start_iterations, carry.iterations)
+        ending = ~carry.finished & (over | out_of_steps)
+        finish = ending & (out_of_steps | (carry.stage + 1 >= n_stages))
+        enter = ending & ~finish
+        nxt = carry.stage + 1
+        ts, missing = carry.ts, jnp.zeros((), bool)
+        for i, st in enumerate(cfg.stages[1:], start=1):
+            if not st.init_from:
+                continue
+            take = enter & (nxt == i)
+            rule = own_rules[i]
+            if rule is None:  # another run's checkpoint, loaded by the host beforehand
+                ts = load(ts, sources[str(i)], take)
+                continue
+            b = carry.best[rule]  # the previous stage's best point (not yet forgotten)
+            found = b.value > neg
+            missing = missing | (take & ~found)  # no episode ended: go on from the current actor
+            ts = load(ts, Policy(b.actor, b.norm), take & found)
+        keep = lambda new, old: jnp.where(enter, new, old)  # noqa: E731
+        best = {n: b.replace(value=keep(neg, b.value)) for n, b in carry.best.items()}
+        carry = carry.replace(
+            ts=ts, best=best, ring=jnp.where(enter, jnp.full((10,), neg), carry.ring),
+            stage_updates=keep(0, carry.stage_updates), stage=keep(nxt, carry.stage),
+            stage_start_episodes=keep(carry.episodes, carry.stage_start_episodes),
+            stage_start_iterations=keep(carry.iterations, carry.stage_start_iterations),
+            finished=carry.finished | finish)
+        return carry, dict(stage_ended=ending, init_missing=missing)
 
     def track(carry, done, ret, ts, enabled):
         n_done = jnp.sum(done.astype(jnp.int32))
@@ -149,13 +221,13 @@ def build(cfg, env=None, mesh=None):
                 ts, m = agent.update(ts, constrain_batch(batch), spec, active, key=k, hp=hp)
                 return (ts, i + 1, jax.tree_util.tree_map(jnp.add, acc, m)), None
 
-            zero = dict(critic_loss=jnp.zeros(()), actor_loss=jnp.zeros(()), q_mean=jnp.zeros(()))
+            zero = {k: jnp.zeros(()) for k in LOSSES}
             (ts, _, acc), _ = jax.lax.scan(one, (ts, jnp.zeros((), jnp.int32), zero),
                                            (batches, tgt_keys))
             return ts, acc
 
         def skip(ts):
-            return ts, dict(critic_loss=jnp.zeros(()), actor_loss=jnp.zeros(()), q_mean=jnp.zeros(()))
+            return ts, {k: jnp.zeros(()) for k in LOSSES}
 
         ts, losses = jax.lax.cond(can_update, do_updates, skip, ts)
         n_upd = U * can_update.astype(jnp.int32)
@@ -176,15 +248,15 @@ def build(cfg, env=None, mesh=None):
             return_max=jnp.max(jnp.where(done, ret, neg)),
             standing_sum=jnp.sum(jnp.where(done, standing, 0.0)),
             standing_max=jnp.max(jnp.where(done, standing, 0.0)),
-            updates=n_upd, critic_loss=losses["critic_loss"], actor_loss=losses["actor_loss"],
-            q_mean=losses["q_mean"],
+            updates=n_upd, **losses,
             nonfinite=jnp.sum(nonfinite).astype(jnp.int32),
             implausible=jnp.sum(implausible).astype(jnp.int32),
             **diag,
         )
         return carry, stats
 
-    def chunk(carry, spec, hp):
+    def chunk(carry, plan, hp, sources):
+        spec = plan.spec(carry.stage, carry.finished)
         carry, stats = jax.lax.scan(lambda c, _: iteration(c, spec, hp), carry, None,
                                     length=cfg.chunk_steps)
         summed = {k: jnp.sum(v, axis=0) for k, v in stats.items()
@@ -195,12 +267,18 @@ def build(cfg, env=None, mesh=None):
         summed["iterations"] = carry.iterations
         summed["total_episodes"] = carry.episodes
         summed["total_updates"] = carry.ts.updates
+        summed["stage"] = carry.stage  # the stage this chunk trained
+        summed["stage_episodes"] = carry.episodes - carry.stage_start_episodes
+        summed["stage_iterations"] = carry.iterations - carry.stage_start_iterations
         for name, b in carry.best.items():
             summed[f"best_{name}"] = b.value
             summed[f"best_{name}_episode"] = b.episode
-        return carry, summed
+        ends = dict(policy=Policy(carry.ts.actor, carry.ts.norm), best=carry.best)
+        carry, flags = advance(carry, plan, sources)
+        summed.update(flags, finished=carry.finished)
+        return carry, summed, ends
 
-    return env, agent, init, chunk, reset_best
+    return Learner(env, agent, init, chunk, start, plan0)
 
 
 def make_mesh(devices: int | None, num_envs: int, batch_size: int):

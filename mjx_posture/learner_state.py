@@ -22,7 +22,9 @@ from typing import Any
 import numpy as np
 from flax import struct
 
-LAYOUT = "named-2"  # v1 (stop <= 8) stored flat leaf_0000 ... leaves in flatten order
+# named-1 (stop <= 8) stored flat leaf_0000 ... leaves in flatten order; named-2 (stops
+# 9-12) kept the stage index and budgets on the host, not in the state.
+LAYOUT = "named-3"
 
 
 class LayoutError(ValueError):
@@ -41,6 +43,14 @@ class Best:
 
 
 @struct.dataclass
+class Policy:
+    """An actor and its normaliser: what a policy checkpoint holds."""
+
+    actor: Any
+    norm: Any
+
+
+@struct.dataclass
 class LearnerState:
     """Everything one seed's training carries between iterations."""
 
@@ -50,6 +60,10 @@ class LearnerState:
     noise: Any  # (num_envs, action_size) exploration noise state (Ornstein-Uhlenbeck)
     key: Any  # PRNG key
     iterations: Any  # env steps per env, all stages
+    stage: Any  # index of the current stage (config.stages)
+    stage_start_episodes: Any  # ``episodes`` when it began
+    stage_start_iterations: Any  # ``iterations`` when it began
+    finished: Any  # bool: every stage done (or max_env_steps reached); nothing learns
     stage_updates: Any  # gradient updates in the current stage
     episodes: Any  # finished episodes, all stages
     ring: Any  # last 10 episode returns (-inf: empty)

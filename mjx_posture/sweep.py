@@ -27,7 +27,8 @@ from flax import struct
 SWEEPABLE = {
     "ddpg.actor_lr": float, "ddpg.critic_lr": float, "ddpg.gamma": float, "ddpg.tau": float,
     "ddpg.noise_sigma": float, "ddpg.ou_theta": float, "ddpg.target_noise": float,
-    "ddpg.target_noise_clip": float, "ddpg.reward_scale": float,
+    "ddpg.target_noise_clip": float, "ddpg.reward_scale": float, "ddpg.bc_weight": float,
+    "ddpg.anchor_weight": float,
     "ddpg.warmup_steps": int, "ddpg.policy_delay": int,
 }
 
@@ -45,6 +46,8 @@ class HParams:
     target_noise: Any
     target_noise_clip: Any
     reward_scale: Any
+    bc_weight: Any
+    anchor_weight: Any
     warmup_steps: Any
     policy_delay: Any
 

@@ -10,14 +10,15 @@ each (1) acting in ``num_envs`` environments with exploration noise, (2) steppin
 ``updates_per_step`` masked DDPG updates; ``num_seeds`` agents run side by side under
 ``vmap``, times the variants of a ``--sweep`` grid (:mod:`mjx_posture.sweep`: agent ``i``
 is variant ``i // num_seeds``, seed ``i % num_seeds``; metrics.csv's ``seed`` column is
-the agent, ``variant`` its values). The host syncs only between chunks: progress bar, ``metrics.csv``, stage
-changes, checkpoints.
+the agent, ``variant`` its values). Each chunk ends with the stage machine, on the
+device: a stage whose budget is spent ends and the next begins, from its ``init_from``.
+The host syncs only between chunks: progress bar, ``metrics.csv``, checkpoints.
 
 Counting with many envs: an *env step* is one 0.01 s step of one environment, so an
 iteration adds ``num_envs`` env steps; an *episode* is one finished episode of any env
 (a fall or the time limit). Stage budgets (``episodes``, optional ``env_steps``) are
-per seed and checked at chunk boundaries: a stage ends at the first chunk boundary
-after its budget is spent.
+per seed and checked at the end of each chunk: a stage ends at the end of the first
+chunk in which its budget is spent.
 
 Checkpoints (``<out>/checkpoints/<name>/``, orbax, leading seed axis): the paper's
 selection rules are evaluated at every episode end inside the compiled loop, which

@@ -1,6 +1,6 @@
 """The trainer's checkpoints: what :class:`mjx_posture.trainer.Trainer` writes and reads.
 
-``latest`` (the whole learner state and the host's stage bookkeeping, for ``--resume``),
+``latest`` (the whole learner state, its stage machine included, for ``--resume``),
 the policy checkpoints ``best_*`` (the paper's selection rules, per stage) and
 ``stage_<name>_end``, and the warm start of a stage from a policy checkpoint
 (``init_from``). The files themselves are :mod:`mjx_posture.checkpoint`'s.
@@ -15,16 +15,14 @@ import numpy as np
 
 class TrainerCheckpoints:
     """Checkpoint methods of :class:`~mjx_posture.trainer.Trainer`, a mixin: they use its
-    ``cfg``, ``out``, ``chunk_index``, stage bookkeeping (``stage_idx``,
-    ``stage_start_episodes``, ``stage_start_steps``, ``finished``), ``saved_best``,
-    ``stage_end_trees`` and :meth:`~mjx_posture.trainer.Trainer.place`."""
+    ``cfg``, ``out``, ``num_agents``, ``chunk_index``, ``saved_best``, ``stage_end_trees``,
+    ``carry_sharding`` and :meth:`~mjx_posture.trainer.Trainer.place`."""
 
-    def _policy_tree(self, best_or_ts, seed=None):
+    def _policy_tree(self, policy, seed=None):
         import jax
 
-        t = dict(actor=best_or_ts.actor,
-                 normalizer=dict(mean=best_or_ts.norm.mean, var=best_or_ts.norm.var,
-                                 count=best_or_ts.norm.count))
+        t = dict(actor=policy.actor,
+                 normalizer=dict(mean=policy.norm.mean, var=policy.norm.var, count=policy.norm.count))
         t = jax.device_get(t)
         if seed is not None:
             t = jax.tree_util.tree_map(lambda x: x[seed], t)
@@ -36,18 +34,14 @@ class TrainerCheckpoints:
         return dict(kw, num_seeds=self.cfg.num_seeds, num_agents=self.num_agents, run=self.cfg.name,
                     config=cfgmod.to_dict(self.cfg))
 
-    def _stage_prefix(self, stage_i):
-        return "" if stage_i == 0 else f"{self.cfg.stages[stage_i].name}_"
-
     # ------------------------------------------------------------------ checkpoints
     def save_latest(self, carry):
+        """The whole learner state by name (its stage machine included), and the host's
+        record of the checkpoints already written."""
         from mjx_posture import checkpoint as ck
         from mjx_posture import learner_state as ls
 
-        host = dict(chunk_index=self.chunk_index, stage_idx=self.stage_idx,
-                    stage_start_episodes=self.stage_start_episodes,
-                    stage_start_steps=self.stage_start_steps, finished=self.finished,
-                    saved_best={k: v for k, v in self.saved_best.items()})
+        host = dict(chunk_index=self.chunk_index, saved_best={k: v for k, v in self.saved_best.items()})
         ck.save(self.out, "latest", ls.to_named(carry), self._meta(host=host, layout=ls.LAYOUT),
                 step=self.chunk_index)
 
@@ -71,50 +65,45 @@ class TrainerCheckpoints:
         carry = self.place(jax.device_put(restored))
         h = meta["host"]
         self.chunk_index = h["chunk_index"]
-        self.stage_idx = h["stage_idx"]
-        self.stage_start_episodes = h["stage_start_episodes"]
-        self.stage_start_steps = h["stage_start_steps"]
-        self.finished = h["finished"]
         self.saved_best = {k: list(v) for k, v in h["saved_best"].items()}
         for name in ck.available(self.out):
             if name.startswith("stage_") and name.endswith("_end"):
-                t, m = ck.load(self.out, name)
-                self.stage_end_trees[name] = (t, m)
+                self.stage_end_trees[name] = ck.load(self.out, name)
         return carry
 
-    def save_bests(self, carry, stats):
-        """Write best_* checkpoints whose episode index moved since the last save."""
+    def save_bests(self, best, stats):
+        """Write the ``best_*`` checkpoints (of the stage each agent trained in this chunk)
+        whose episode index moved since the last save. ``best``: rule -> Best, as the
+        chunk left it before the stage machine moved."""
         from mjx_posture import checkpoint as ck
+        from mjx_posture import schedule
 
-        S = self.num_agents
         groups = {}
-        for s in range(S):
-            st = min(self.stage_idx[s], len(self.cfg.stages) - 1)
-            rule = self.cfg.stages[st].selection
-            names = ("reward", "mean10", "median10") if rule == "stage1" else ("reward",)
-            for n in names:
-                groups.setdefault(self._stage_prefix(st) + f"best_{n}", (st, n))
+        for st in sorted({int(x) for x in np.asarray(stats["stage"])}):
+            for n in schedule.selection_rules(self.cfg.stages[st]):
+                groups[schedule.checkpoint_prefix(self.cfg, st) + f"best_{n}"] = (st, n)
         for ck_name, (st, n) in groups.items():
             episodes = [int(x) for x in np.asarray(stats[f"best_{n}_episode"])]
             values = [float(x) for x in np.asarray(stats[f"best_{n}"])]
             prev = self.saved_best.get(ck_name)
             if prev == episodes or all(np.isneginf(values)):
                 continue
-            tree = self._policy_tree(carry.best[n])
-            ck.save(self.out, ck_name, tree,
+            ck.save(self.out, ck_name, self._policy_tree(best[n]),
                     self._meta(rule=n, stage=self.cfg.stages[st].name, value=values,
                                episode=episodes),
                     step=self.chunk_index)
             self.saved_best[ck_name] = episodes
 
-    def save_stage_end(self, carry, seed, stage_i):
-        """``stage_<name>_end`` with a slot per seed (seeds finish stages at different times)."""
+    def save_stage_end(self, policy, stats, seed):
+        """``stage_<name>_end`` with a slot per agent (agents finish stages at different
+        times). ``policy``: the actors and normalisers as the stage left them."""
         import jax
 
         from mjx_posture import checkpoint as ck
 
+        stage_i = int(np.asarray(stats["stage"])[seed])
         name = f"stage_{self.cfg.stages[stage_i].name}_end"
-        tree = self._policy_tree(carry.ts)
+        tree = self._policy_tree(policy)
         old = self.stage_end_trees.get(name)
         S = self.num_agents
         merged, meta = old if old is not None else (tree, dict(seed_done=[False] * S, env_steps=[0] * S))
@@ -123,51 +112,45 @@ class TrainerCheckpoints:
             lambda a, b: np.concatenate([np.asarray(a[:seed]), np.asarray(b[seed:seed + 1]),
                                          np.asarray(a[seed + 1:])]), merged, tree)
         done[seed] = True
-        env_steps[seed] = int(np.asarray(carry.iterations)[seed]) * self.cfg.num_envs
+        env_steps[seed] = int(np.asarray(stats["iterations"])[seed]) * self.cfg.num_envs
         meta = self._meta(stage=self.cfg.stages[stage_i].name, seed_done=done, env_steps=env_steps)
         ck.save(self.out, name, merged, meta, step=self.chunk_index)
         self.stage_end_trees[name] = (merged, meta)
 
-    def load_into(self, carry, seed, name):
-        """Replace seed ``seed``'s actor, its target and the normaliser with a policy
-        checkpoint's: ``name`` of this run, or ``RUN_DIR:NAME`` of another run (for
-        example a cloned actor, ``runs/bc:imitation``). A checkpoint of one seed warm-starts
-        every seed; one of several gives each seed its own row (by seed index, for every
-        variant of a sweep, when it has ``num_seeds`` rows)."""
+    # ------------------------------------------------------------------ warm starts
+    def policy_rows(self, name):
+        """Another run's policy checkpoint (``RUN_DIR:NAME``, e.g. a cloned actor,
+        ``runs/bc:imitation``) as a :class:`~mjx_posture.learner_state.Policy` with a row
+        per agent, on the devices. A checkpoint of one agent fills every row; one of
+        several gives each agent its own (by seed index, for every variant of a sweep,
+        when it has ``num_seeds`` rows)."""
         import jax
 
         from mjx_posture import checkpoint as ck
+        from mjx_posture.ddpg import Normalizer
+        from mjx_posture.learner_state import Policy
 
         run, _, ckpt = name.rpartition(":")
-        tree, _ = ck.load(Path(run) if run else self.out, ckpt)
-        ts = carry.ts
-
+        tree, _ = ck.load(Path(run), ckpt)
+        S, n_seeds = self.num_agents, self.cfg.num_seeds
         rows = int(np.shape(jax.tree_util.tree_leaves(tree["actor"])[0])[0])
-        if rows == self.num_agents:
-            row = seed
+        if rows == S:
+            pick = np.arange(S)
         elif rows == 1:
-            row = 0
-        elif rows == self.cfg.num_seeds:  # a run of as many seeds, no sweep: by seed index
-            row = seed % self.cfg.num_seeds
+            pick = np.zeros(S, int)
+        elif rows == n_seeds:  # a run of as many seeds, no sweep: by seed index
+            pick = np.arange(S) % n_seeds
         else:
             raise ck.CheckpointError(
-                f"init_from {name!r}: it holds {rows} agents; this run has {self.num_agents} "
-                f"({self.cfg.num_seeds} seed(s) per variant): give it 1, {self.cfg.num_seeds} or "
-                f"{self.num_agents}")
-
-        def put_row(cur, new):  # on the host: eager .at[].set would compile per leaf shape
-            cur, new = np.array(cur), np.asarray(new)
-            cur[seed] = new[row]
-            return cur
-
-        actor, norm = jax.device_get((ts.actor, ts.norm))
-        actor = jax.tree_util.tree_map(put_row, actor, tree["actor"])
+                f"init_from {name!r}: it holds {rows} agents; this run has {S} ({n_seeds} seed(s) "
+                f"per variant): give it 1, {n_seeds} or {S}")
+        take = lambda x: np.asarray(x)[pick]  # noqa: E731
         n = tree["normalizer"]
-        norm = jax.device_put(norm.replace(mean=put_row(norm.mean, n["mean"]),
-                                           var=put_row(norm.var, n["var"]),
-                                           count=put_row(norm.count, n["count"])))
-        # The target starts at the loaded actor too: bootstrapping through another
-        # policy's target would value the wrong behaviour. (Two transfers: the chunk
-        # donates its inputs, and one buffer may not be donated twice.)
-        return carry.replace(ts=ts.replace(actor=jax.device_put(actor), actor_target=jax.device_put(actor),
-                                           norm=norm))
+        return jax.device_put(Policy(jax.tree_util.tree_map(take, tree["actor"]),
+                                     Normalizer(take(n["mean"]), take(n["var"]), take(n["count"]))))
+
+    def stage_sources(self) -> dict:
+        """``{str(stage): Policy}`` of the later stages that start from another run's
+        checkpoint: the compiled loop loads them when the stage begins."""
+        return {str(i): self.policy_rows(st.init_from) for i, st in enumerate(self.cfg.stages)
+                if i > 0 and ":" in st.init_from}

@@ -33,7 +33,7 @@ def toy_config(**kw):
 
 
 # The short runs below. A Trainer compiles its training chunk once per config (~25 s on
-# 2 cores; the stages are data, not part of the program), so tests of one config share
+# 2 cores; the stages' budgets and trained parts are data, not part of the program), so tests of one config share
 # that program through the compilation cache instead of compiling it again.
 SMALL_NETWORK = dict(observer_sizes=[32, 32], num_policies=2, policy_hidden=64,
                      coordinator_hidden=32, critic_sizes=[64, 64])
@@ -173,7 +173,7 @@ def test_training_loop_writes_the_replay_buffer_in_place(tmp_path, updates_per_s
     assert cfg.ddpg.updates_per_step == updates_per_step
     tr = Trainer(cfg, tmp_path, env=PointReach(), progress=False, devices=1)
     carry = tr._init(tr._keys)
-    hlo = tr._chunk.lower(carry, tr.spec_batch(), tr.hparams).compile().as_text()
+    hlo = tr._chunk.lower(carry, tr.plan, tr.hparams, {}).compile().as_text()
     rows = cfg.ddpg.buffer_size // cfg.num_envs
     copies = [ln for ln in hlo.splitlines() if f",{rows},{cfg.num_envs}" in ln and " copy(" in ln]
     assert not copies, copies[:3]
@@ -283,6 +283,72 @@ def test_td3_options_twin_critics_target_noise_and_policy_delay():
     assert _same(pu(p0, jax.random.PRNGKey(2)), pu(p0, jax.random.PRNGKey(4)))  # DDPG draws nothing
 
 
+def _tiny_agent_and_batch(**ddpg):
+    env = PointReach()
+    net = C.from_dict(NetworkConfig, dict(observer_sizes=[16], num_policies=2, policy_hidden=16,
+                                          coordinator_hidden=16, critic_sizes=[32], normalize_obs=False))
+    agent = DDPG(C.DDPGConfig(batch_size=16, actor_lr=1e-2, critic_lr=1e-2, **ddpg), net,
+                 env.obs_groups, env.observation_size, env.action_size)
+    k = jax.random.split(jax.random.PRNGKey(1), 3)
+    B, n_obs, n_act = 16, env.observation_size, env.action_size
+    batch = replay.Transition(jax.random.normal(k[0], (B, n_obs)), jax.random.uniform(k[1], (B, n_act)),
+                              jnp.ones(B), jax.random.normal(k[2], (B, n_obs)), jnp.zeros(B), jnp.ones(B))
+    return agent, agent.init(jax.random.PRNGKey(0)), batch
+
+
+def test_bc_weight_pulls_the_actor_to_the_replay_actions():
+    """TD3+BC: at bc_weight 0 the actor loss is the paper's -mean Q; above 0 it is
+    -Q / mean|Q| + bc_weight * MSE(pi(s), a), and a strong pull fits the batch's actions."""
+    spec = schedule.StageSpec.from_config(StageConfig(train=tuple(C.ACTOR_PARTS)))
+    plain, ts0, batch = _tiny_agent_and_batch()
+    _, m = plain.update(ts0, batch, spec, jnp.int32(-1))
+    q = plain.q_value(ts0, batch.obs, plain.policy(ts0.actor, ts0.norm, batch.obs))
+    np.testing.assert_allclose(m["actor_loss"], -np.mean(q), rtol=1e-6)
+    a0 = plain.policy(ts0.actor, ts0.norm, batch.obs)
+    np.testing.assert_allclose(m["bc_mse"], np.mean((a0 - batch.action) ** 2), rtol=1e-5)
+
+    bc, ts, _ = _tiny_agent_and_batch(bc_weight=100.0)
+    _, m = bc.update(ts, batch, spec, jnp.int32(-1))
+    np.testing.assert_allclose(m["actor_loss"], -np.mean(q) / np.mean(np.abs(q)) + 100.0 * m["bc_mse"],
+                               rtol=1e-5)
+    update = jax.jit(lambda ts: bc.update(ts, batch, spec, jnp.int32(-1)))
+    first = None
+    for _ in range(200):
+        ts, m = update(ts)
+        first = float(m["bc_mse"]) if first is None else first
+    assert float(m["bc_mse"]) < 0.2 * first
+    plain_update, plain_ts = jax.jit(lambda t: plain.update(t, batch, spec, jnp.int32(-1))), ts0
+    for _ in range(200):
+        plain_ts, pm = plain_update(plain_ts)
+    assert float(m["bc_mse"]) < 0.5 * float(pm["bc_mse"])  # Q alone does not fit the actions
+    # anchor_weight pulls toward the actor the run started from (here its initial one)
+    anchored, ts, _ = _tiny_agent_and_batch(anchor_weight=100.0)
+    update = jax.jit(lambda ts: anchored.update(ts, batch, spec, jnp.int32(-1)))
+    ts, m = update(ts)
+    assert float(m["anchor_mse"]) == 0.0 and float(pm["anchor_mse"]) > 0.0
+    for _ in range(200):
+        ts, m = update(ts)
+    assert 0.0 < float(m["anchor_mse"]) < 0.1 * float(pm["anchor_mse"])
+
+
+def test_stage_tau_overrides_the_agents_tau():
+    """StageConfig.tau (ours): the targets' rate in that stage; 0 keeps ddpg.tau."""
+    agent, ts0, batch = _tiny_agent_and_batch(tau=0.01)
+
+    def target_step(stage_tau):
+        spec = schedule.StageSpec.from_config(StageConfig(tau=stage_tau))
+        return agent.update(ts0, batch, spec, jnp.int32(-1))[0]
+
+    ts1 = target_step(1.0)
+    assert _same(ts1.critic_target, ts1.critic) and _same(ts1.actor_target, ts1.actor)
+    for stage_tau, want in ((0.0, 0.01), (0.3, 0.3)):
+        ts1 = target_step(stage_tau)
+        expect = jax.tree_util.tree_map(lambda o, n: (1 - want) * o + want * n, ts0.critic_target,
+                                        ts1.critic)
+        for a, b in zip(jax.tree_util.tree_leaves(ts1.critic_target), jax.tree_util.tree_leaves(expect)):
+            np.testing.assert_allclose(a, b, rtol=1e-5, atol=1e-7)
+
+
 def test_td3_learns_the_toy_task(tmp_path):
     cfg = toy_config(ddpg=dict(batch_size=128, buffer_size=20000, warmup_steps=1000, updates_per_step=1,
                                actor_lr=1e-3, critic_lr=1e-3, noise_sigma=0.1, twin_critics=True,
@@ -354,6 +420,58 @@ def test_checkpoints_written_and_round_trip(toy_run):
     assert _same(tree, again) and meta2["value"] == meta["value"]
     with pytest.raises(ck.CheckpointError, match="available: .*best_median10"):
         ck.load(out, "best_everything")
+
+
+def test_the_next_stage_starts_from_the_previous_stages_best_on_the_device(toy_run):
+    """The stage machine runs inside the compiled chunk: s2 (coordinator and PTanh only)
+    began from s1's best-median-of-10 point, so its frozen observers and sub-policies
+    at its end are that checkpoint's, bit for bit."""
+    from mjx_posture import checkpoint as ck
+
+    out, rows, _, _ = toy_run
+    best, _ = ck.load(out, "best_median10")
+    end, meta = ck.load(out, "stage_s2_end")
+    frozen = [n for n in best["actor"] if not n.startswith(("coordinator", "ptanh"))]
+    assert frozen and all(_same(best["actor"][n], end["actor"][n]) for n in frozen)
+    assert not _same(best["actor"]["coordinator"], end["actor"]["coordinator"])
+    s1_end, m1 = ck.load(out, "stage_s1_end")
+    assert not _same(s1_end["actor"], best["actor"])  # the best point, not where s1 stopped
+    # s1 ended at the chunk in which its 900th episode finished
+    s1 = [r for r in rows if r["stage"] == "s1"]
+    assert int(s1[-1]["episodes"]) >= 900 > int(s1[-2]["episodes"])
+    assert m1["env_steps"] == [int(s1[-1]["env_steps"])] and meta["seed_done"] == [True]
+
+
+def test_a_later_stage_warm_starts_from_another_run(tmp_path):
+    """``init_from: RUN_DIR:NAME`` in a later stage: the host loads it once, the compiled
+    loop puts it in place when the stage begins."""
+    from mjx_posture import checkpoint as ck
+
+    src = tmp_path / "src"
+    Trainer(short_config(stages=[dict(name="s1", episodes=10000)]), src,
+            env=PointReach(), progress=False, devices=1).run(checkpoint_every=100, stop_after_chunks=2)
+    tree, _ = ck.load(src, "best_reward")
+    cfg = short_config(num_seeds=2, stages=[dict(name="s1", episodes=20),
+                                            dict(name="s2", episodes=20, train=["critic"],
+                                                 init_from=f"{src}:best_reward")])
+    carry = Trainer(cfg, tmp_path / "run", env=PointReach(), progress=False, devices=1).run(checkpoint_every=100)
+    assert np.asarray(carry.finished).all() and list(np.asarray(carry.stage)) == [1, 1]
+    for s in range(2):
+        for got, want in zip(jax.tree_util.tree_leaves(carry.ts.actor), jax.tree_util.tree_leaves(tree["actor"])):
+            np.testing.assert_array_equal(np.asarray(got)[s], np.asarray(want)[0])
+        np.testing.assert_array_equal(np.asarray(carry.ts.norm.var)[s], np.asarray(tree["normalizer"]["var"])[0])
+
+
+@pytest.mark.parametrize("stages, match", [
+    ([dict(name="a"), dict(name="b", init_from="best_everything")],
+     r"stages\[1\].init_from: 'best_everything' is not a best-policy checkpoint of the previous stage "
+     r"\('a'\): use one of \['best_reward', 'best_mean10', 'best_median10'\]"),
+    ([dict(name="a"), dict(name="b", selection="reward"), dict(name="c", init_from="b_best_median10")],
+     r"stages\[2\].init_from: .*use one of \['b_best_reward'\]"),
+])
+def test_init_from_names_a_checkpoint_of_the_previous_stage(stages, match):
+    with pytest.raises(C.ConfigError, match=match):
+        C.validate(toy_config(stages=stages))
 
 
 def test_resume_reproduces_uninterrupted_run(tmp_path):
@@ -464,20 +582,22 @@ def test_seeds_train_independently(tmp_path):
     assert tree["actor"]["coordinator"]["dense_0"]["kernel"].shape[0] == 3
 
 
-def test_progress_counts_whichever_budget_ends_the_stage(tmp_path):
+def test_progress_counts_whichever_budget_ends_the_stage():
+    from mjx_posture.trainer_report import progress_fraction
+
     cfg = toy_config(num_seeds=2, num_envs=8, stages=[
         dict(name="s1", episodes=100),
         dict(name="s2", episodes=10**9, env_steps=800)])
-    tr = Trainer(cfg, tmp_path, env=PointReach(), progress=False, devices=1)
-    stats = dict(total_episodes=np.array([50, 100]), iterations=np.array([10, 20]))
-    assert tr.progress_fraction(stats) == pytest.approx((0.5 + 1.0) / 4)
-    tr.stage_idx = [1, 1]
-    tr.stage_start_episodes, tr.stage_start_steps = [100, 100], [80, 160]
-    # Seed 0: 400 of 800 env steps of stage 2 (its episode budget is far off).
-    stats = dict(total_episodes=np.array([150, 120]), iterations=np.array([60, 120]))
-    assert tr.progress_fraction(stats) == pytest.approx((1.5 + 2.0) / 4)
-    tr.finished = [True, True]
-    assert tr.progress_fraction(stats) == 1.0
+
+    def frac(stage, episodes, iterations, finished=(False, False)):
+        return progress_fraction(cfg, dict(stage=np.array(stage), stage_episodes=np.array(episodes),
+                                           stage_iterations=np.array(iterations),
+                                           finished=np.array(finished)))
+
+    assert frac([0, 0], [50, 100], [10, 20]) == pytest.approx((0.5 + 1.0) / 4)
+    # Agent 0: 400 of 800 env steps of stage 2 (its episode budget is far off).
+    assert frac([1, 1], [50, 20], [50, 120]) == pytest.approx((1.5 + 2.0) / 4)
+    assert frac([1, 1], [50, 20], [50, 120], finished=(True, True)) == 1.0
 
 
 # ------------------------------------------------------------------------- config/CLI

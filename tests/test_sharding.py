@@ -13,7 +13,8 @@ from mjx_posture.train import TIMING_FIELDS, Trainer, carry_shardings
 from test_learning import SHARDED, toy_config
 
 NUMERIC = ("episode_return_mean", "episode_return_max", "standing_time_mean", "standing_time_max",
-           "critic_loss", "actor_loss", "q_mean", "best_reward", "best_mean10", "best_median10") + tuple(
+           "critic_loss", "actor_loss", "q_mean", "bc_mse", "anchor_mse", "best_reward", "best_mean10",
+           "best_median10") + tuple(
     f for f in diagnostics.fields(0) if f != "mc_episodes")
 
 
@@ -77,7 +78,7 @@ def test_carry_shardings_cover_envs_and_replay():
 
     cfg = toy_config(num_envs=8, ddpg=dict(batch_size=64, buffer_size=800))
     mesh = make_mesh(4, 8, 64)
-    _, _, init, _, _ = build(cfg, PointReach(), mesh)
+    init = build(cfg, PointReach(), mesh).init
     shape = jax.eval_shape(jax.vmap(init), jax.random.split(jax.random.PRNGKey(0), 1))
     sh = carry_shardings(shape, mesh)
     assert sh.env.obs.spec == jax.sharding.PartitionSpec(None, "dev")
