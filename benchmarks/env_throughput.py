@@ -50,10 +50,9 @@ def bench_mjx(batch: int, steps: int, repeats: int, substeps: int, tendon: str,
     import jax
     import jax.numpy as jnp
 
-    from mjx_posture import make_env
+    from mjx_posture import make_env, rollout
 
     env = make_env(auto_reset=True, substeps=substeps, tendon=tendon, contact=contact)
-    step = jax.vmap(env.step)
     from jax.sharding import NamedSharding, PartitionSpec as P
 
     from mjx_posture import devices as dv
@@ -64,13 +63,9 @@ def bench_mjx(batch: int, steps: int, repeats: int, substeps: int, tendon: str,
         raise SystemExit(str(e)) from None
     shard = None if mesh is None else NamedSharding(mesh, P(dv.AXIS))
 
-    def run(states, key):
-        def body(s, k):
-            u = jax.random.uniform(k, (batch, env.action_size))
-            return step(s, u), None
-
-        s, _ = jax.lax.scan(body, states, jax.random.split(key, steps))
-        return s
+    def run(states, key):  # uniform random excitations, nothing recorded
+        return rollout(env, lambda _, obs, k: jax.random.uniform(k, (env.action_size,)), None, key,
+                       batch, steps, keep=lambda t: None, state=states)[0]
 
     states = jax.jit(jax.vmap(env.reset), out_shardings=shard)(
         jax.random.split(jax.random.PRNGKey(0), batch))

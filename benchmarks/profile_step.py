@@ -45,15 +45,13 @@ def trace_kernels(batch: int, steps: int, substeps: int) -> dict:
     """Kernel count and busy time of one compiled call of ``steps`` control steps."""
     import jax
 
-    from mjx_posture import make_env
+    from mjx_posture import make_env, rollout
 
     env = make_env(auto_reset=True, substeps=substeps)
-    step = jax.vmap(env.step)
 
-    def run(states, key):
-        def body(s, k):
-            return step(s, jax.random.uniform(k, (batch, env.action_size))), None
-        return jax.lax.scan(body, states, jax.random.split(key, steps))[0]
+    def run(states, key):  # uniform random excitations, nothing recorded
+        return rollout(env, lambda _, obs, k: jax.random.uniform(k, (env.action_size,)), None, key,
+                       batch, steps, keep=lambda t: None, state=states)[0]
 
     states = jax.jit(jax.vmap(env.reset))(jax.random.split(jax.random.PRNGKey(0), batch))
     fn = jax.jit(run)

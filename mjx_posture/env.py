@@ -58,6 +58,7 @@ from mjx_posture.model_facts import GRAVITY
 # OBS_GROUP_SIZES, euler_xyz and sample_dist only for that.
 from mjx_posture.observation import OBS_GROUP_SIZES, OBS_GROUPS, OBS_SIZE, euler_xyz  # noqa: F401
 from mjx_posture.scenario import Scenario, floor_quat, sample_dist, sample_scenario  # noqa: F401
+from mjx_posture.rollouts import rollout  # noqa: F401,E402  (public name)
 
 ACTION_SIZE = 22
 # Eq. (2)'s penalty terms by name, in the paper's order: sum(m^2), (H - H0)^2, the left
@@ -313,34 +314,3 @@ def make_env(config: EnvConfig | None = None, auto_reset: bool = False, **overri
     if overrides:
         config = cfgmod.replace(config, **overrides)
     return PostureEnv(config, auto_reset=auto_reset)
-
-
-def rollout(env: PostureEnv, policy_fn: Callable[[Any, jax.Array, jax.Array], jax.Array],
-            params: Any, key, num_envs: int, num_steps: int, scenario: Scenario | None = None,
-            keep: Callable[[EnvState], Any] | None = None):
-    """Batched rollout: ``num_envs`` episodes of ``num_steps`` steps, jittable.
-
-    ``policy_fn(params, obs, key) -> action`` is applied per env (vmapped here). Envs
-    are not reset when they end (they keep simulating past a fall); use the returned
-    ``done`` flags. ``scenario`` (batched, leading axis ``num_envs``) overrides sampling.
-    ``keep(state)`` selects what to record per step (default: obs, reward, done,
-    metrics). Returns (final batched state, per-step records with leading axis
-    ``num_steps``).
-    """
-    k_reset, k_roll = jax.random.split(key)
-    keys = jax.random.split(k_reset, num_envs)
-    if scenario is None:
-        state = jax.vmap(env.reset)(keys)
-    else:
-        state = jax.vmap(env.reset_with)(keys, scenario)
-    keep = keep or (lambda s: dict(obs=s.obs, reward=s.reward, done=s.done, metrics=s.metrics))
-    step = jax.vmap(env.step)
-    act = jax.vmap(policy_fn, in_axes=(None, 0, 0))
-
-    def body(carry, k):
-        s = carry
-        a = act(params, s.obs, jax.random.split(k, num_envs))
-        s = step(s, a)
-        return s, keep(s)
-
-    return jax.lax.scan(body, state, jax.random.split(k_roll, num_steps))

@@ -36,28 +36,20 @@ CHECKPOINT = "imitation"
 
 
 def collect(env, act, params, n_envs: int, steps: int, key):
-    """Roll ``n_envs`` envs for ``steps`` control steps under ``act(params, obs (n, 169))
-    -> (n, 22)``, starting a fresh episode wherever one ends: (obs (steps, n, 169), valid
+    """Roll ``n_envs`` envs for ``steps`` control steps under ``act(params, obs (169,)) ->
+    (22,)``, starting a fresh episode wherever one ends: (obs (steps, n, 169), valid
     (steps, n): the state's episode did not break on this step, fell (steps, n): it fell
     on this step). ``env`` must not auto-reset (its broken-state counters are then per
     episode)."""
-    step, reset = jax.vmap(env.step), jax.vmap(env.reset)
+    from mjx_posture.rollouts import rollout
 
-    def one(c, _):
-        s, key = c
-        key, k = jax.random.split(key)
-        new = step(s, act(params, s.obs))
-        broken = (new.info["nonfinite"] + new.info["implausible"]) > 0
-        fell = (new.info["terminated"] > 0.5) & ~broken
-        done = new.done > 0.5
-        nxt = jax.tree_util.tree_map(
-            lambda a, b: jnp.where(done.reshape((-1,) + (1,) * (a.ndim - 1)), a, b),
-            reset(jax.random.split(k, n_envs)), new)
+    def keep(t):
+        broken = (t.next.info["nonfinite"] + t.next.info["implausible"]) > 0
         # The state acted in is kept unless its episode broke on this step.
-        return (nxt, key), (s.obs, ~broken, fell)
+        return t.state.obs, ~broken, (t.next.info["terminated"] > 0.5) & ~broken
 
-    k0, k1 = jax.random.split(key)
-    return jax.lax.scan(one, (reset(jax.random.split(k0, n_envs)), k1), None, length=steps)[1]
+    return rollout(env, lambda p, o, _: act(p, o), params, key, n_envs, steps, keep=keep,
+                   reset_done=True)[1]
 
 
 def make_fit(agent, batch: int, lr: float):
@@ -137,9 +129,9 @@ def main(argv=None):
     key, k_init = jax.random.split(key)
     actor = agent.init(k_init).actor
     norm = Normalizer.create(OBS_SIZE)
-    teacher_act = jax.vmap(lambda p, o: teacher.policy(p, None, o), in_axes=(None, 0))
+    teacher_act = lambda p, o: teacher.policy(p, None, o)  # noqa: E731
     roll_teacher = jax.jit(lambda k: collect(env, teacher_act, t_params, args.envs, steps, k))
-    student_act = jax.vmap(lambda p, o: agent.policy(p[0], p[1], o), in_axes=(None, 0))
+    student_act = lambda p, o: agent.policy(p[0], p[1], o)  # noqa: E731
     roll_student = jax.jit(lambda p, k: collect(env, student_act, p, args.envs, steps, k))
     label = jax.jit(lambda o: teacher.policy(t_params, None, o))
     fit = make_fit(agent, args.batch, args.lr)

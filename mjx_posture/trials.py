@@ -165,23 +165,29 @@ def record_episode(env, agent, actor, norm, scenario, key, steps: int):
 
     from mjx_posture.observation import OBS_GROUPS
 
+    from mjx_posture.rollouts import rollout
+
+    def policy(p, obs, _):
+        a, det = agent.policy(p[0], p[1], obs, details=True)
+        return a, det.get("weights")  # the modular actor's coordinator; controllers have none
+
+    def keep(t):
+        s = t.next
+        rec = dict(qpos=s.data.qpos, activation=s.muscle.activation, excitation=t.action,
+                   grf=jnp.stack([s.metrics["grf_right"], s.metrics["grf_left"]], axis=-1),
+                   tendon_force=-s.data.ctrl, done=s.done, terminated=s.info["terminated"],
+                   body_pos=s.obs[:, OBS_GROUPS["body_pos"]], body_rot=s.obs[:, OBS_GROUPS["body_rot"]],
+                   pelvis_height=s.metrics["pelvis_height"], pelvis_roll=s.metrics["pelvis_roll"])
+        if t.aux is not None:
+            rec["weights"] = t.aux
+        return jax.tree_util.tree_map(lambda x: x[0], rec)  # the one env
+
+    one = jax.tree_util.tree_map(lambda x: jnp.asarray(x)[None], scenario)
+
     @jax.jit
     def run(actor, norm, key):
-        s = env.reset_with(key, scenario)
-
-        def one(s, _):
-            a, det = agent.policy(actor, norm, s.obs, details=True)
-            s = env.step(s, a)
-            rec = dict(qpos=s.data.qpos, activation=s.muscle.activation, excitation=a,
-                       grf=jnp.stack([s.metrics["grf_right"], s.metrics["grf_left"]]),
-                       tendon_force=-s.data.ctrl, done=s.done, terminated=s.info["terminated"],
-                       body_pos=s.obs[OBS_GROUPS["body_pos"]], body_rot=s.obs[OBS_GROUPS["body_rot"]],
-                       pelvis_height=s.metrics["pelvis_height"], pelvis_roll=s.metrics["pelvis_roll"])
-            if "weights" in det:  # the modular actor's coordinator; controllers have none
-                rec["weights"] = det["weights"]
-            return s, rec
-
-        return jax.lax.scan(one, s, None, length=steps)[1]
+        return rollout(env, policy, (actor, norm), key, 1, steps, scenario=one, keep=keep,
+                       with_aux=True)[1]
 
     rec = jax.tree_util.tree_map(np.asarray, run(actor, norm, key))
     fell = np.nonzero(rec["terminated"] > 0.5)[0]
