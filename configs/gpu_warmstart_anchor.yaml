@@ -4,7 +4,9 @@
 # that Q fits the clone's returns before the actor moves, then the paper's 5e-3; and the
 # actor's loss pulled toward the clone it started from (ddpg.anchor_weight, Q scaled by
 # its batch magnitude as in TD3+BC). A pull toward the replay's actions instead
-# (ddpg.bc_weight, TD3+BC) lost the clone: the replay follows the drifting actor.
+# (ddpg.bc_weight, TD3+BC) lost the clone: the replay follows the drifting actor. The
+# normaliser stays the clone's (finetune's train list leaves it out): under noisier data
+# its statistics moved ~30-100 % and the anchored actor lost its standing (RESULTS.md).
 #   CONFIG=gpu_warmstart_anchor EVAL_PER=4 bash benchmarks/gpu_warmstart.sh runs/ws_anchor 280 --seeds 3
 name: gpu_warmstart_anchor
 seed: 107
@@ -32,3 +34,4 @@ stages:
   - name: finetune
     episodes: 1000000000
     env_steps: 20000000
+    train: [observers, policies, coordinator, ptanh, critic]
