@@ -76,8 +76,11 @@ class DDPG:
     """DDPG for an env with ``obs_groups`` (name -> slice) and ``action_size`` in [0, 1]."""
 
     def __init__(self, cfg: DDPGConfig, net: NetworkConfig, obs_groups: Mapping[str, slice],
-                 obs_size: int, action_size: int):
+                 obs_size: int, action_size: int, anchored: bool | None = None):
         self.cfg = cfg
+        # Whether update() runs the anchor actor (ddpg.anchor_weight): by default when this
+        # config's weight is above 0; a sweep with any anchored agent passes True.
+        self.anchored = cfg.anchor_weight > 0 if anchored is None else anchored
         self.net = net
         self.obs_size = obs_size
         self.action_size = action_size
@@ -192,8 +195,10 @@ class DDPG:
             a = self.policy(p, ts.norm, batch.obs)
             q = self._q(critic, ts.norm, batch.obs, a)
             bc = jnp.sum(w * jnp.mean((a - batch.action) ** 2, axis=-1))
-            a0 = jax.lax.stop_gradient(self.policy(ts.anchor, ts.norm, batch.obs))
-            drift = jnp.sum(w * jnp.mean((a - a0) ** 2, axis=-1))
+            drift = jnp.zeros(())
+            if self.anchored:
+                a0 = jax.lax.stop_gradient(self.policy(ts.anchor, ts.norm, batch.obs))
+                drift = jnp.sum(w * jnp.mean((a - a0) ** 2, axis=-1))
             # TD3+BC divides Q by its batch magnitude so that the weights mean the same at
             # any reward scale; with both weights 0 the loss is the paper's -Q, unscaled.
             q_abs = jax.lax.stop_gradient(jnp.sum(w * jnp.abs(q)))

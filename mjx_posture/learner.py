@@ -62,7 +62,8 @@ def build(cfg, env=None, mesh=None) -> Learner:
         obs_groups = __import__("mjx_posture.env", fromlist=["OBS_GROUPS"]).OBS_GROUPS
     else:
         obs_groups = env.obs_groups
-    agent = DDPG(cfg.ddpg, cfg.network, obs_groups, env.observation_size, env.action_size)
+    agent = DDPG(cfg.ddpg, cfg.network, obs_groups, env.observation_size, env.action_size,
+                 anchored=sw.needs_anchor(cfg))
     n_env = cfg.num_envs
     K = cfg.network.num_policies
     U = cfg.ddpg.updates_per_step

@@ -119,6 +119,12 @@ def needs_target_noise(cfg) -> bool:
     return any(agent_config(cfg, i).ddpg.target_noise > 0 for i in range(num_agents(cfg)))
 
 
+def needs_anchor(cfg) -> bool:
+    """Whether any agent is pulled toward its warm start (the update then runs the
+    anchor actor too; without, ``anchor_mse`` is not computed)."""
+    return any(agent_config(cfg, i).ddpg.anchor_weight > 0 for i in range(num_agents(cfg)))
+
+
 def check(sweep, where: str = "sweep") -> tuple:
     """Validate a sweep's form: [(key, values)], keys from :data:`SWEEPABLE`, each with a
     non-empty list of numbers, no key twice. Returns it as a tuple of (key, tuple)."""

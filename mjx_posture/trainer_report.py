@@ -25,7 +25,9 @@ def fields(cfg) -> tuple:
 def metric_rows(cfg, stats, chunk: int, variants, wall: float, d_steps: int, d_updates: int):
     """One ``metrics.csv`` row per agent for a chunk's (host) stats."""
     from mjx_posture import diagnostics
+    from mjx_posture import sweep as sw
 
+    anchored = sw.needs_anchor(cfg)
     rows = []
     for s, variant in enumerate(variants):
         g = lambda k: np.asarray(stats[k])[s]  # noqa: E731
@@ -43,7 +45,7 @@ def metric_rows(cfg, stats, chunk: int, variants, wall: float, d_steps: int, d_u
             standing_time_mean=per_ep("standing_sum"),
             standing_time_max=float(g("standing_max")) if n_ep else "",
             critic_loss=per_up("critic_loss"), actor_loss=per_up("actor_loss"),
-            q_mean=per_up("q_mean"), bc_mse=per_up("bc_mse"), anchor_mse=per_up("anchor_mse"),
+            q_mean=per_up("q_mean"), bc_mse=per_up("bc_mse"), anchor_mse=per_up("anchor_mse") if anchored else "",
             active_policy=int(g("active_policy")),
             best_reward=float(g("best_reward")), best_mean10=float(g("best_mean10")),
             best_median10=float(g("best_median10")), nonfinite=int(g("nonfinite")),

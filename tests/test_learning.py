@@ -283,12 +283,12 @@ def test_td3_options_twin_critics_target_noise_and_policy_delay():
     assert _same(pu(p0, jax.random.PRNGKey(2)), pu(p0, jax.random.PRNGKey(4)))  # DDPG draws nothing
 
 
-def _tiny_agent_and_batch(**ddpg):
+def _tiny_agent_and_batch(anchored=None, **ddpg):
     env = PointReach()
     net = C.from_dict(NetworkConfig, dict(observer_sizes=[16], num_policies=2, policy_hidden=16,
                                           coordinator_hidden=16, critic_sizes=[32], normalize_obs=False))
     agent = DDPG(C.DDPGConfig(batch_size=16, actor_lr=1e-2, critic_lr=1e-2, **ddpg), net,
-                 env.obs_groups, env.observation_size, env.action_size)
+                 env.obs_groups, env.observation_size, env.action_size, anchored=anchored)
     k = jax.random.split(jax.random.PRNGKey(1), 3)
     B, n_obs, n_act = 16, env.observation_size, env.action_size
     batch = replay.Transition(jax.random.normal(k[0], (B, n_obs)), jax.random.uniform(k[1], (B, n_act)),
@@ -300,7 +300,7 @@ def test_bc_weight_pulls_the_actor_to_the_replay_actions():
     """TD3+BC: at bc_weight 0 the actor loss is the paper's -mean Q; above 0 it is
     -Q / mean|Q| + bc_weight * MSE(pi(s), a), and a strong pull fits the batch's actions."""
     spec = schedule.StageSpec.from_config(StageConfig(train=tuple(C.ACTOR_PARTS)))
-    plain, ts0, batch = _tiny_agent_and_batch()
+    plain, ts0, batch = _tiny_agent_and_batch(anchored=True)  # measures, does not pull
     _, m = plain.update(ts0, batch, spec, jnp.int32(-1))
     q = plain.q_value(ts0, batch.obs, plain.policy(ts0.actor, ts0.norm, batch.obs))
     np.testing.assert_allclose(m["actor_loss"], -np.mean(q), rtol=1e-6)
