@@ -63,10 +63,6 @@ class StagePlan:
                          jnp.asarray([per(s.env_steps) for s in cfg.stages], jnp.int32),
                          jnp.asarray(per(cfg.max_env_steps), jnp.int32))
 
-    @property
-    def num_stages(self) -> int:
-        return int(self.episodes.shape[0])
-
     def spec(self, stage, finished) -> StageSpec:
         """The spec of ``stage`` (traced), disabled once the agent has ``finished``."""
         spec = jax.tree_util.tree_map(lambda x: x[stage], self.specs)

@@ -116,7 +116,7 @@ class Trainer(TrainerCheckpoints):
             d_steps = (np.asarray(stats["iterations"]).sum() - before[0]) * self.cfg.num_envs
             d_upd = np.asarray(stats["total_updates"]).sum() - before[1]
             rows = report.metric_rows(self.cfg, stats, self.chunk_index, self.variant_names,
-                                      wall, d_steps, d_upd)
+                                      wall, d_steps, d_upd, anchored=self.agent.anchored)
             log.append(rows)
             self.save_bests(ends["best"], stats)
             for s in np.nonzero(np.asarray(stats["stage_ended"]))[0]:

@@ -15,18 +15,14 @@ import numpy as np
 
 class TrainerCheckpoints:
     """Checkpoint methods of :class:`~mjx_posture.trainer.Trainer`, a mixin: they use its
-    ``cfg``, ``out``, ``num_agents``, ``chunk_index``, ``saved_best``, ``stage_end_trees``,
-    ``carry_sharding`` and :meth:`~mjx_posture.trainer.Trainer.place`."""
+    ``cfg``, ``out``, ``num_agents``, ``chunk_index``, ``saved_best``, ``stage_end_trees``
+    and :meth:`~mjx_posture.trainer.Trainer.place`."""
 
-    def _policy_tree(self, policy, seed=None):
+    def _policy_tree(self, policy):
         import jax
 
-        t = dict(actor=policy.actor,
-                 normalizer=dict(mean=policy.norm.mean, var=policy.norm.var, count=policy.norm.count))
-        t = jax.device_get(t)
-        if seed is not None:
-            t = jax.tree_util.tree_map(lambda x: x[seed], t)
-        return t
+        return jax.device_get(dict(actor=policy.actor, normalizer=dict(
+            mean=policy.norm.mean, var=policy.norm.var, count=policy.norm.count)))
 
     def _meta(self, **kw):
         from mjx_posture import config as cfgmod

@@ -22,12 +22,12 @@ def fields(cfg) -> tuple:
     return METRIC_FIELDS + diagnostics.fields(cfg.network.num_policies)
 
 
-def metric_rows(cfg, stats, chunk: int, variants, wall: float, d_steps: int, d_updates: int):
-    """One ``metrics.csv`` row per agent for a chunk's (host) stats."""
+def metric_rows(cfg, stats, chunk: int, variants, wall: float, d_steps: int, d_updates: int,
+                anchored: bool = False):
+    """One ``metrics.csv`` row per agent for a chunk's (host) stats. ``anchored``: whether
+    the update computed ``anchor_mse`` (``DDPG.anchored``); else its column stays empty."""
     from mjx_posture import diagnostics
-    from mjx_posture import sweep as sw
 
-    anchored = sw.needs_anchor(cfg)
     rows = []
     for s, variant in enumerate(variants):
         g = lambda k: np.asarray(stats[k])[s]  # noqa: E731

@@ -164,7 +164,6 @@ def record_episode(env, agent, actor, norm, scenario, key, steps: int):
     import jax.numpy as jnp
 
     from mjx_posture.observation import OBS_GROUPS
-
     from mjx_posture.rollouts import rollout
 
     def policy(p, obs, _):
