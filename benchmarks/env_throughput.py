@@ -92,7 +92,7 @@ def bench_native(batch: int, steps: int, repeats: int, substeps: int) -> dict:
     import mujoco
     from mujoco import rollout
 
-    from mjx_posture import model as modelmod
+    from mjx_posture.sim import model as modelmod
 
     m = modelmod.load_mj_model(substeps=substeps, mujoco_contacts=True)
     nthread = os.cpu_count() or 1

@@ -9,7 +9,7 @@
    Perfetto trace), with the kernels that take the most time.
 
 ``--solver lapack`` swaps the step matrix's unrolled Cholesky solve
-(:func:`mjx_posture.physics.spd_solve`, elementwise ops that XLA fuses into few kernels)
+(:func:`mjx_posture.sim.physics.spd_solve`, elementwise ops that XLA fuses into few kernels)
 for the library one, to measure what the factorisation costs.
 
 Examples:
@@ -101,7 +101,7 @@ def main(argv=None):
     from env_throughput import bench_mjx, machine_info
 
     if args.solver == "lapack":
-        from mjx_posture import physics
+        from mjx_posture.sim import physics
 
         physics.spd_solve = lapack_spd_solve
     info = machine_info()

@@ -4,7 +4,7 @@ Every env runs with auto-reset under one of the excitation regimes below, with d
 heights U(0, 10 cm), forward and lateral inclines U(-10, 10) deg, perception noise
 U(0, 0.64) and actuation noise U(0, 0.64) sampled per episode (``--envelope default``
 keeps the training defaults: flat, 0-4 cm, no noise). It counts the env steps that ended
-in a non-finite or a physically implausible state (``mjx_posture.env.IMPLAUSIBLE``; each
+in a non-finite or a physically implausible state (``mjx_posture.sim.env.IMPLAUSIBLE``; each
 ends its episode, so each count is one event), and records max |qvel| over the finite
 states and the deepest contact-sphere penetration.
 

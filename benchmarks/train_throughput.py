@@ -25,7 +25,7 @@ def bench(cfg, repeats: int, devices: int) -> dict:
     import numpy as np
 
     from mjx_posture import sweep as sw
-    from mjx_posture.learner import build, carry_shardings, make_mesh
+    from mjx_posture.learn.learner import build, carry_shardings, make_mesh
 
     mesh = make_mesh(devices, cfg.num_envs, cfg.ddpg.batch_size)
     learner = build(cfg, mesh=mesh)

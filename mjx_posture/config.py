@@ -113,7 +113,7 @@ class EnvConfig:
     time_limit: float = 10.0  # s; the episode is truncated (not terminated) there
     termination_height: float = 0.6  # m; pelvis below this ends the episode (a fall)
     # deg; the pelvis rolled further than this to the side is a fall too (ours, not the
-    # paper's: its three rotations are singular at 90 deg of list; see mjx_posture.env)
+    # paper's: its three rotations are singular at 90 deg of list; see mjx_posture.sim.env)
     termination_roll_deg: float = 60.0
     drop_height: Dist = uniform(0.0, 0.04)  # m above the default pelvis height 0.94
     incline_forward_deg: Dist = fixed(0.0)  # floor pitch; + raises the toes
@@ -179,7 +179,7 @@ class DDPGConfig:
 
 # What a stage can train (StageConfig.train): the actor's four parts, the critic, and the
 # observation normaliser's running statistics, the input layer of both observers and
-# critic. One list for the config, the networks and the masks (mjx_posture.schedule).
+# critic. One list for the config, the networks and the masks (mjx_posture.learn.schedule).
 ACTOR_PARTS = ("observers", "policies", "coordinator", "ptanh")
 PARTS = ACTOR_PARTS + ("critic", "normalizer")
 
@@ -307,7 +307,7 @@ def validate(obj, where: str = "") -> None:
         _check(not obj.stages[0].init_from or ":" in obj.stages[0].init_from, p + "stages[0].init_from",
                "the first stage has no checkpoint of its own run to start from: leave it empty, "
                "or warm-start from another run's policy checkpoint as RUN_DIR:NAME")
-        from mjx_posture.schedule import own_init_rule
+        from mjx_posture.learn.schedule import own_init_rule
 
         for i in range(1, len(obj.stages)):
             try:
@@ -334,7 +334,7 @@ def validate(obj, where: str = "") -> None:
 # mjx_posture.config_io imports the dataclasses and validate() above, so this import
 # stays at the bottom, after them: config_io then finds them defined. It needs this
 # module to be imported first, which mjx_posture/__init__ guarantees (it imports
-# mjx_posture.env, which imports this module) before any submodule of the package runs.
+# mjx_posture.sim.env, which imports this module) before any submodule of the package runs.
 from mjx_posture.config_io import (  # noqa: E402,F401  (re-exported)
     BUILTIN_CONFIGS, RETIRED_KEYS, apply_overrides, builtin_configs, config_path, dump,
     from_dict, load, replace, to_dict)

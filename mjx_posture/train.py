@@ -28,7 +28,7 @@ episodes) in a ``stage1``-rule stage; ``<stage>_best_reward`` in a ``reward``-ru
 stage; ``stage_<name>_end`` when a stage ends; ``latest`` (everything, for
 ``--resume``) every ``checkpoint_every`` chunks and at the end.
 
-The code: :mod:`mjx_posture.learner` (the compiled chunk), :mod:`mjx_posture.trainer`
+The code: :mod:`mjx_posture.learn.learner` (the compiled chunk), :mod:`mjx_posture.learn.trainer`
 (the host loop), this module (the command line).
 """
 
@@ -39,8 +39,8 @@ import os
 import sys
 from pathlib import Path
 
-from mjx_posture.learner import build, carry_shardings, make_mesh  # noqa: F401  (public names)
-from mjx_posture.trainer import METRIC_FIELDS, TIMING_FIELDS, Trainer  # noqa: F401
+from mjx_posture.learn.learner import build, carry_shardings, make_mesh  # noqa: F401  (public names)
+from mjx_posture.learn.trainer import METRIC_FIELDS, TIMING_FIELDS, Trainer  # noqa: F401
 
 def parse_args(argv=None):
     ap = argparse.ArgumentParser(
@@ -156,7 +156,7 @@ def main(argv=None):
               f"{cfg.num_envs} envs on {trainer.num_devices} "
               f"{jax.devices()[0].platform} device(s)", file=sys.stderr)
     trainer.run(resume=args.resume, checkpoint_every=args.checkpoint_every, budget_s=args.budget_s)
-    print(f"done: {out} (checkpoints: {', '.join(__import__('mjx_posture.checkpoint', fromlist=['x']).available(out))})")
+    print(f"done: {out} (checkpoints: {', '.join(__import__('mjx_posture.learn.checkpoint', fromlist=['x']).available(out))})")
     return 0
 
 

@@ -9,10 +9,11 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from mjx_posture import controllers, es, evaluate
-from mjx_posture.controllers import LinearFeedback
-from mjx_posture.env import OBS_GROUPS
-from mjx_posture.model import OBS_BODIES
+from mjx_posture.learn import controllers, es
+from mjx_posture.eval import evaluate
+from mjx_posture.learn.controllers import LinearFeedback
+from mjx_posture.sim.env import OBS_GROUPS
+from mjx_posture.sim.model import OBS_BODIES
 
 
 def test_linear_feedback_is_a_policy_around_the_standing_pose(env, tmp_path):
@@ -82,7 +83,7 @@ def test_es_runs_and_resumes(tmp_path):
 def test_es_scores_a_broken_episode_zero_and_counts_it():
     """A member whose episode breaks (here: NaN excitations) scores 0, counted as broken;
     on a toy env, so that nothing heavy compiles."""
-    from mjx_posture.toy_env import PointReach
+    from mjx_posture.sim.toy_env import PointReach
 
     class BreakingReach(PointReach):
         def _step(self, state, action):
@@ -112,8 +113,8 @@ def test_shipped_controller_stands_after_every_drop(tmp_path):
     loaded the way ``evaluate --run`` loads an ES run."""
     import json
 
-    from mjx_posture import evaluate
-    from mjx_posture.env import make_env
+    from mjx_posture.eval import evaluate
+    from mjx_posture.sim.env import make_env
 
     ctrl, params, meta = controllers.pretrained()
     run = tmp_path / "es"

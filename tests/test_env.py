@@ -11,7 +11,7 @@ import pytest
 from conftest import BATCH, CHUNK, HORIZON
 from mjx_posture import OBS_GROUPS, OBS_SIZE, Scenario, make_env, rollout
 from mjx_posture.config import ConfigError, EnvConfig, RewardConfig
-from mjx_posture.env import REWARD_TERMS, euler_xyz
+from mjx_posture.sim.env import REWARD_TERMS, euler_xyz
 
 T = np.array([[1, 0, 0], [0, 0, -1], [0, 1, 0]], float)  # OpenSim -> MuJoCo
 
@@ -194,8 +194,8 @@ def test_rollout_api(env):
 def test_rollout_resets_finished_episodes_and_records_steps():
     """reset_done: an env whose episode ended starts a fresh one; keep sees the state
     acted in, the action, the policy's aux and the next state."""
-    from mjx_posture.rollouts import rollout as roll
-    from mjx_posture.toy_env import PointReach
+    from mjx_posture.sim.rollouts import rollout as roll
+    from mjx_posture.sim.toy_env import PointReach
 
     env = PointReach(horizon=4, auto_reset=False)
 

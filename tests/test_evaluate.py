@@ -10,12 +10,12 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from mjx_posture import checkpoint as ck
-from mjx_posture import export
-from mjx_posture.env import Scenario, make_env
-from mjx_posture.trials import (PAPER_TEST_SEEDS, Evaluator, TrialSet, build_trials,
+from mjx_posture.learn import checkpoint as ck
+from mjx_posture.eval import export
+from mjx_posture.sim.env import Scenario, make_env
+from mjx_posture.eval.trials import (PAPER_TEST_SEEDS, Evaluator, TrialSet, build_trials,
                                 markdown, record_episode, summarise, trial_key)
-from mjx_posture.model_facts import COORDINATES
+from mjx_posture.sim.model_facts import COORDINATES
 
 
 @pytest.fixture(scope="module")
@@ -181,7 +181,7 @@ def test_npz_export(episode, tmp_path):
 
 
 def test_evaluate_and_render_cli(smoke_run, tmp_path):
-    from mjx_posture import evaluate, render
+    from mjx_posture.eval import evaluate, render
 
     run, _ = smoke_run
     out = tmp_path / "eval"
@@ -213,7 +213,7 @@ def test_evaluate_and_render_cli(smoke_run, tmp_path):
 
 
 def test_missing_checkpoint_and_unknown_protocol(smoke_run, tmp_path):
-    from mjx_posture import evaluate, render
+    from mjx_posture.eval import evaluate, render
 
     run, _ = smoke_run
     with pytest.raises(SystemExit, match=r"no checkpoint 'nope'; available: .*best_median10"):
@@ -235,9 +235,9 @@ def test_missing_checkpoint_and_unknown_protocol(smoke_run, tmp_path):
 
 
 def test_the_shipped_agent_stands_on_a_fresh_install(tmp_path, capsys):
-    # The package's own agent (mjx_posture.pretrained): no run, no training. Horizon 5 s
+    # The package's own agent (mjx_posture.eval.pretrained): no run, no training. Horizon 5 s
     # and the 3 s episode, as above: the same compiled programs (the same networks).
-    from mjx_posture import evaluate, pretrained, render
+    from mjx_posture.eval import evaluate, pretrained, render
 
     assert "clone_es" in pretrained.available()
     out = tmp_path / "pre"
@@ -261,7 +261,7 @@ def test_the_shipped_agent_stands_on_a_fresh_install(tmp_path, capsys):
 
 
 def test_shipping_an_agent_keeps_its_parameters_exactly(smoke_run, tmp_path, capsys):
-    from mjx_posture import pretrained
+    from mjx_posture.eval import pretrained
 
     run, _ = smoke_run
     f = pretrained.export(f"{run}:best_median10", "mine", note="a smoke agent", directory=tmp_path)

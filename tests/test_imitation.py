@@ -9,11 +9,11 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from mjx_posture import checkpoint as ck
+from mjx_posture.learn import checkpoint as ck
 from mjx_posture import config as cfgmod
-from mjx_posture import imitation
-from mjx_posture.ddpg import Normalizer
-from mjx_posture.env import OBS_SIZE
+from mjx_posture.learn import imitation
+from mjx_posture.learn.ddpg import Normalizer
+from mjx_posture.sim.env import OBS_SIZE
 
 
 def test_fit_drives_the_actor_to_the_teacher():
@@ -37,7 +37,7 @@ def test_fit_drives_the_actor_to_the_teacher():
 def test_collect_keeps_states_and_counts_falls_and_breaks():
     """On the toy env: a policy that turns NaN breaks its episodes; their states are not
     valid. A fine policy's states all are."""
-    from mjx_posture.toy_env import PointReach
+    from mjx_posture.sim.toy_env import PointReach
 
     class Breaking(PointReach):
         def _step(self, state, action):

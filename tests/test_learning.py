@@ -10,11 +10,12 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from mjx_posture import OBS_GROUPS, config as C, replay, schedule
+from mjx_posture import OBS_GROUPS, config as C
+from mjx_posture.learn import replay, schedule
 from mjx_posture.config import NetworkConfig, StageConfig
-from mjx_posture.ddpg import DDPG
-from mjx_posture.networks import Critic, ModularActor, num_params
-from mjx_posture.toy_env import PointReach
+from mjx_posture.learn.ddpg import DDPG
+from mjx_posture.learn.networks import Critic, ModularActor, num_params
+from mjx_posture.sim.toy_env import PointReach
 from mjx_posture.train import TIMING_FIELDS, Trainer
 
 COMPILE_EVENT = "/jax/core/compile/backend_compile_duration"
@@ -404,7 +405,7 @@ def test_stages_and_cycling_never_recompile(toy_run):
 
 
 def test_checkpoints_written_and_round_trip(toy_run):
-    from mjx_posture import checkpoint as ck
+    from mjx_posture.learn import checkpoint as ck
 
     out, _, _, _ = toy_run
     names = ck.available(out)
@@ -426,7 +427,7 @@ def test_the_next_stage_starts_from_the_previous_stages_best_on_the_device(toy_r
     """The stage machine runs inside the compiled chunk: s2 (coordinator and PTanh only)
     began from s1's best-median-of-10 point, so its frozen observers and sub-policies
     at its end are that checkpoint's, bit for bit."""
-    from mjx_posture import checkpoint as ck
+    from mjx_posture.learn import checkpoint as ck
 
     out, rows, _, _ = toy_run
     best, _ = ck.load(out, "best_median10")
@@ -445,7 +446,7 @@ def test_the_next_stage_starts_from_the_previous_stages_best_on_the_device(toy_r
 def test_a_later_stage_warm_starts_from_another_run(tmp_path):
     """``init_from: RUN_DIR:NAME`` in a later stage: the host loads it once, the compiled
     loop puts it in place when the stage begins."""
-    from mjx_posture import checkpoint as ck
+    from mjx_posture.learn import checkpoint as ck
 
     src = tmp_path / "src"
     Trainer(short_config(stages=[dict(name="s1", episodes=10000)]), src,
@@ -541,7 +542,7 @@ def test_warm_start_from_another_runs_policy_checkpoint(tmp_path):
     normaliser (a one-seed checkpoint fills all seeds), target included; a critic-only
     first stage keeps them exactly. (The source normalises its observations, so its
     normaliser is not the initial one; the warm-started run does not, so nothing moves it.)"""
-    from mjx_posture import checkpoint as ck
+    from mjx_posture.learn import checkpoint as ck
 
     src = tmp_path / "src"
     Trainer(short_config(stages=[dict(name="s1", episodes=10000)]), src,
@@ -576,14 +577,14 @@ def test_seeds_train_independently(tmp_path):
     assert seeds == {"0", "1", "2"}
     returns = {s: [r["episode_return_mean"] for r in rows if r["seed"] == s] for s in seeds}
     assert returns["0"] != returns["1"] != returns["2"]
-    from mjx_posture import checkpoint as ck
+    from mjx_posture.learn import checkpoint as ck
 
     tree, _ = ck.load(tmp_path, "best_reward")
     assert tree["actor"]["coordinator"]["dense_0"]["kernel"].shape[0] == 3
 
 
 def test_progress_counts_whichever_budget_ends_the_stage():
-    from mjx_posture.trainer_report import progress_fraction
+    from mjx_posture.learn.trainer_report import progress_fraction
 
     cfg = toy_config(num_seeds=2, num_envs=8, stages=[
         dict(name="s1", episodes=100),
@@ -665,7 +666,7 @@ def test_cli_help(capsys):
 
 
 def test_monte_carlo_diagnostic_is_the_discounted_return_of_each_episode():
-    from mjx_posture import diagnostics as dg
+    from mjx_posture.learn import diagnostics as dg
 
     mc = dg.MonteCarlo.create(2)
     w = jnp.full((2, 8), 1 / 8)

@@ -6,8 +6,8 @@ import mujoco
 import numpy as np
 import pytest
 
-from mjx_posture import model as M
-from mjx_posture import model_facts as F
+from mjx_posture.sim import model as M
+from mjx_posture.sim import model_facts as F
 from mjx_posture.modeltools import build_model, fit
 from mjx_posture.modeltools import osim_kinematics as K
 

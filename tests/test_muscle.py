@@ -9,7 +9,7 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from mjx_posture import muscle as M
+from mjx_posture.sim import muscle as M
 from mjx_posture.modeltools import osim_kinematics as K
 
 

@@ -9,9 +9,9 @@ import numpy as np
 import pytest
 from mujoco import mjx
 
-from mjx_posture import contact as hc
-from mjx_posture import model as M
-from mjx_posture import physics
+from mjx_posture.sim import contact as hc
+from mjx_posture.sim import model as M
+from mjx_posture.sim import physics
 
 # OpenSim 4.6 CoordinateLimitForce::calcLimitForce for KneeLimit_r (limits -140..0 deg,
 # 20 N m/deg, 0.25 N m s/deg, 10 deg transition): (angle deg, speed rad/s) -> N m.
@@ -91,7 +91,7 @@ def test_inclined_plane_normal():
     assert n[0] < 0 and n[1] == pytest.approx(0.0)  # toes-up slope faces backwards
     n = np.asarray(hc.plane_normal(0.0, jnp.deg2rad(10.0)))
     assert n[1] < 0 and n[0] == pytest.approx(0.0)  # left side up faces right (-y)
-    from mjx_posture.env import floor_quat
+    from mjx_posture.sim.env import floor_quat
 
     for fwd, lat in [(0.1, 0.0), (0.0, -0.15), (0.12, 0.08)]:
         R = np.zeros(9)

@@ -4,9 +4,9 @@ from __future__ import annotations
 
 import csv
 
-from mjx_posture import plots
-from mjx_posture.es import CSV_FIELDS as ES_FIELDS
-from mjx_posture.ppo import CSV_FIELDS as PPO_FIELDS
+from mjx_posture.eval import plots
+from mjx_posture.learn.es import CSV_FIELDS as ES_FIELDS
+from mjx_posture.learn.ppo import CSV_FIELDS as PPO_FIELDS
 
 PNG = b"\x89PNG"
 

@@ -12,7 +12,7 @@ import pytest
 
 pytest.importorskip("brax")
 
-from mjx_posture import ppo  # noqa: E402
+from mjx_posture.learn import ppo  # noqa: E402
 
 # One evaluation (after training): Brax's initial one (num_evals >= 2) compiles its
 # evaluation unroll a second time, ~40 s on 2 cores (its first state is uncommitted, the
@@ -24,7 +24,7 @@ TINY = ["--set", "ppo.num_timesteps=320", "--set", "ppo.num_envs=8", "--set", "p
 
 
 def test_ppo_trains_saves_and_evaluates(tmp_path):
-    from mjx_posture import evaluate
+    from mjx_posture.eval import evaluate
 
     out = tmp_path / "ppo"
     assert ppo.main(TINY + ["--out", str(out)]) == 0
@@ -63,7 +63,7 @@ def test_ppo_config_errors_name_the_key(tmp_path):
 def test_brax_wrapper_maps_actions_and_counts_endings():
     from brax.envs.wrappers.training import wrap
 
-    from mjx_posture.brax_env import BraxPostureEnv, excitation
+    from mjx_posture.learn.brax_env import BraxPostureEnv, excitation
 
     np.testing.assert_allclose(np.asarray(excitation(jnp.array([-1.0, 0.0, 1.0]))), [0, 0.5, 1])
     env = BraxPostureEnv(drop_height=0.0)

@@ -7,8 +7,8 @@ import csv
 import jax
 import pytest
 
-from mjx_posture import diagnostics
-from mjx_posture.toy_env import PointReach
+from mjx_posture.learn import diagnostics
+from mjx_posture.sim.toy_env import PointReach
 from mjx_posture.train import TIMING_FIELDS, Trainer, carry_shardings
 from test_learning import SHARDED, toy_config
 

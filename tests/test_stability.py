@@ -23,8 +23,9 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from mjx_posture import make_env, physics
-from mjx_posture.env import IMPLAUSIBLE, Scenario
+from mjx_posture import make_env
+from mjx_posture.sim import physics
+from mjx_posture.sim.env import IMPLAUSIBLE, Scenario
 
 FIXTURES = Path(__file__).parent / "fixtures"
 

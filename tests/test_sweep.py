@@ -9,7 +9,7 @@ import yaml
 
 from mjx_posture import config as C
 from mjx_posture import sweep as sw
-from mjx_posture.toy_env import PointReach
+from mjx_posture.sim.toy_env import PointReach
 from mjx_posture.train import Trainer, resolve_config, parse_args
 
 from test_learning import short_config
@@ -94,8 +94,8 @@ def test_each_agent_of_a_sweep_trains_as_its_own_run_would(tmp_path):
     q = {s: [r["q_mean"] for r in swept if r["seed"] == s] for s in "0123"}
     assert len({tuple(v) for v in q.values()}) == 4
 
-    from mjx_posture import checkpoint as ck
-    from mjx_posture.evaluate import describe_agents
+    from mjx_posture.learn import checkpoint as ck
+    from mjx_posture.eval.evaluate import describe_agents
 
     tree, meta = ck.load(tmp_path / "sweep", "best_reward")
     assert tree["actor"]["coordinator"]["dense_0"]["kernel"].shape[0] == 4

@@ -7,8 +7,8 @@ import csv
 import pytest
 
 from conftest import SMOKE_COMPILED
-from mjx_posture import checkpoint as ck
-from mjx_posture.env import REWARD_TERMS
+from mjx_posture.learn import checkpoint as ck
+from mjx_posture.sim.env import REWARD_TERMS
 from mjx_posture.train import TIMING_FIELDS, Trainer
 
 
@@ -27,7 +27,7 @@ def test_smoke_run_writes_the_paper_checkpoints(smoke_run):
     assert {r["stage"] for r in rows} == {"iterative", "refine"}
     assert all(r["nonfinite"] == "0" for r in rows)
     assert (out / "config.yaml").is_file()
-    # Diagnostics (mjx_posture.diagnostics): named reward terms and what the actor does.
+    # Diagnostics (mjx_posture.learn.diagnostics): named reward terms and what the actor does.
     import math
 
     for r in rows:
@@ -65,7 +65,7 @@ def test_latest_restores_by_name_with_plain_orbax(smoke_run, tmp_path):
 
     import orbax.checkpoint as ocp
 
-    from mjx_posture import learner_state
+    from mjx_posture.learn import learner_state
 
     out, cfg = smoke_run
     root = out / "checkpoints" / "latest"
@@ -88,7 +88,7 @@ def test_latest_restores_by_name_with_plain_orbax(smoke_run, tmp_path):
     # A layout this version does not resume is refused, naming what to do.
     old = tmp_path / "old"
     shutil.copytree(out, old)
-    from mjx_posture import checkpoint as ck
+    from mjx_posture.learn import checkpoint as ck
 
     ck.save(old, "latest", {"leaf_0000": state["iterations"]}, dict(meta, layout=None), step=10**6)
     with pytest.raises(ck.CheckpointError, match="layout .* start a new run"):

@@ -2,7 +2,7 @@
 
 Nothing in the runtime (model, muscle, contact, physics, env, the learners) imports this
 package: they read the committed ``assets/gait14dof22musc.xml`` and
-:mod:`mjx_posture.model_facts`. The tools depend on the runtime, never the other way.
+:mod:`mjx_posture.sim.model_facts`. The tools depend on the runtime, never the other way.
 
 The MJCF generator (``python -m mjx_posture.build_model``):
 

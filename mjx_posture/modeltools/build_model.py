@@ -4,7 +4,7 @@ Run ``python -m mjx_posture.build_model`` to regenerate the MJCF, ``--check`` to
 that the committed file is what this generator writes (the tests do this), ``--report``
 to print the path-approximation errors.
 
-The generator reads :mod:`mjx_posture.model_facts`: what MuJoCo can express is written
+The generator reads :mod:`mjx_posture.sim.model_facts`: what MuJoCo can express is written
 exactly by :mod:`.mjcf`; the knee and the conditional and moving path points, which it
 cannot, are fitted to OpenSim's kinematics (:mod:`.osim_kinematics`) by :mod:`.fit`.
 """

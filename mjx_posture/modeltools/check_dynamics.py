@@ -9,7 +9,7 @@ import time
 
 import numpy as np
 
-from mjx_posture import model_facts as F
+from mjx_posture.sim import model_facts as F
 from mjx_posture.modeltools import osim_kinematics as K
 from mjx_posture.modeltools.report import Report
 
@@ -38,7 +38,7 @@ def mjx_simulator(**env_kwargs):
     import jax.numpy as jnp
 
     from mjx_posture import make_env
-    from mjx_posture.env import Scenario
+    from mjx_posture.sim.env import Scenario
 
     env = make_env(**env_kwargs)
     order = np.array([env.info.coord_qpos[K.COORDINATES.index(c)] for c in K.COORDINATES])
@@ -164,7 +164,7 @@ def calibrate_mujoco_contact(om, steps=100):
     from scipy.optimize import minimize
 
     from mjx_posture import make_env
-    from mjx_posture.env import Scenario
+    from mjx_posture.sim.env import Scenario
 
     pats = patterns()
     names = ["passive", "low", "drop4", "cocontraction"]

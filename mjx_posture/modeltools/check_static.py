@@ -1,7 +1,7 @@
 """Validation checks at fixed states: mass and centre of mass, muscle paths (MTU lengths
 and moment arms over random poses), and the Thelen muscle itself.
 
-Each check measures the MJCF (or :mod:`mjx_posture.muscle`) against the real OpenSim
+Each check measures the MJCF (or :mod:`mjx_posture.sim.muscle`) against the real OpenSim
 (:class:`~.opensim_ref.OsimModel`) and writes its section of the report.
 """
 
@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from mjx_posture import model_facts as F
+from mjx_posture.sim import model_facts as F
 from mjx_posture.modeltools import fit
 from mjx_posture.modeltools import osim_kinematics as K
 from mjx_posture.modeltools.report import Report
@@ -148,7 +148,7 @@ def check_muscle(rep: Report, om):
     import jax
     import jax.numpy as jnp
 
-    from mjx_posture import muscle as mus
+    from mjx_posture.sim import muscle as mus
 
     osim = om.osim
     model = osim.Model(om.path)
@@ -189,7 +189,7 @@ def check_muscle(rep: Report, om):
     d = rep.data["muscle"]
     rep.w("## 3. The muscle model")
     rep.w()
-    rep.w("`mjx_posture.muscle` (float64 here) against OpenSim's `Thelen2003Muscle` on the same "
+    rep.w("`mjx_posture.sim.muscle` (float64 here) against OpenSim's `Thelen2003Muscle` on the same "
           "model: equilibrium at the default pose with a = 0.05 (OpenSim "
           "`equilibrateMuscles`), and 20 random non-equilibrium states (activation U(0, 1), "
           "fibre length 0.85-1.15 x equilibrium) where OpenSim's fibre velocity comes from "

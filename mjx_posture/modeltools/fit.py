@@ -22,7 +22,7 @@ import functools
 
 import numpy as np
 
-from mjx_posture import model_facts as F
+from mjx_posture.sim import model_facts as F
 from mjx_posture.modeltools import osim_kinematics as K
 
 LEG_COORDS = ("hip_flexion", "hip_adduction", "knee_angle", "ankle_angle")

@@ -17,7 +17,7 @@ from pathlib import Path
 
 import numpy as np
 
-from mjx_posture.model_facts import COORDINATES, MUSCLE_NAMES
+from mjx_posture.sim.model_facts import COORDINATES, MUSCLE_NAMES
 
 OSIM_MEMBER = "osim/models/gait14dof22musc_20170320.osim"
 OSIM_RL_VERSION = "3.0.11"

@@ -1,6 +1,6 @@
 """Exact OpenSim kinematics of ``gait14dof22musc`` in NumPy (float64), as a reference.
 
-This re-implements, from the model facts in :mod:`mjx_posture.model_facts`, what OpenSim
+This re-implements, from the model facts in :mod:`mjx_posture.sim.model_facts`, what OpenSim
 computes for body poses and muscle paths: CustomJoint rotations (body-fixed sequence) and
 translations (in the parent frame), the knee's SimmSpline tibia translation, conditional
 path points (present only while their coordinate is inside a range) and moving path
@@ -18,9 +18,9 @@ from typing import Mapping
 
 import numpy as np
 
-from mjx_posture import model_facts as F
+from mjx_posture.sim import model_facts as F
 # The names are model facts (the runtime reads them there); they stay reachable here too.
-from mjx_posture.model_facts import BODY_NAMES, COORDINATES, MUSCLE_NAMES, SIDES
+from mjx_posture.sim.model_facts import BODY_NAMES, COORDINATES, MUSCLE_NAMES, SIDES
 
 DEFAULT_POSE = {c: 0.0 for c in COORDINATES} | {"pelvis_ty": F.DEFAULT_PELVIS_HEIGHT}
 

@@ -53,7 +53,7 @@ def main(argv=None):
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    from mjx_posture import model as modelmod
+    from mjx_posture.sim import model as modelmod
 
     args.out.parent.mkdir(parents=True, exist_ok=True)
     rep = Report(args.out)

@@ -1,4 +1,4 @@
-"""The host side of training: drives the compiled chunks of :mod:`mjx_posture.learner`
+"""The host side of training: drives the compiled chunks of :mod:`mjx_posture.learn.learner`
 (which also run the stages), writes ``metrics.csv`` and the orbax checkpoints, shows
 progress, resumes a killed run (see :mod:`mjx_posture.train` for the command line)."""
 
@@ -10,10 +10,10 @@ from pathlib import Path
 
 import numpy as np
 
-from mjx_posture import trainer_report as report
-from mjx_posture.learner import build, carry_shardings, make_mesh
-from mjx_posture.trainer_checkpoints import TrainerCheckpoints
-from mjx_posture.trainer_report import METRIC_FIELDS, TIMING_FIELDS  # noqa: F401  (public names)
+from mjx_posture.learn import trainer_report as report
+from mjx_posture.learn.learner import build, carry_shardings, make_mesh
+from mjx_posture.learn.trainer_checkpoints import TrainerCheckpoints
+from mjx_posture.learn.trainer_report import METRIC_FIELDS, TIMING_FIELDS  # noqa: F401  (public names)
 
 
 class Trainer(TrainerCheckpoints):
@@ -25,7 +25,7 @@ class Trainer(TrainerCheckpoints):
     ``num_envs`` and ``batch_size`` (1 on a CPU). The results equal the one-device
     run's up to the order of floating-point reductions. The checkpoints it writes and
     reads (``latest``, ``best_*``, ``stage_*_end``, warm starts) are
-    :class:`~mjx_posture.trainer_checkpoints.TrainerCheckpoints`.
+    :class:`~mjx_posture.learn.trainer_checkpoints.TrainerCheckpoints`.
     """
 
     def __init__(self, cfg, out: Path, env=None, progress: bool = True, devices: int | None = None):

@@ -14,9 +14,9 @@ import mujoco
 import numpy as np
 from mujoco import mjx
 
-from mjx_posture.model_facts import BODY_NAMES, COORDINATES, MUSCLE_NAMES
+from mjx_posture.sim.model_facts import BODY_NAMES, COORDINATES, MUSCLE_NAMES
 
-ASSET = Path(__file__).parent / "assets" / "gait14dof22musc.xml"
+ASSET = Path(__file__).parent.parent / "assets" / "gait14dof22musc.xml"
 
 # OpenSim BodySet order plus ground first: the 14 "bodies" of the paper's observation.
 OBS_BODIES = ("ground",) + BODY_NAMES
@@ -64,7 +64,7 @@ def load_mj_model(substeps: int = 10, control_dt: float = 0.01, iterations: int 
     """The MjModel with solver settings applied (timestep = control_dt / substeps).
 
     Without ``mujoco_contacts`` the MJCF contact pairs are disabled: the feet then touch
-    the floor only through :mod:`mjx_posture.contact` (Hunt-Crossley).
+    the floor only through :mod:`mjx_posture.sim.contact` (Hunt-Crossley).
     """
     m = mujoco.MjModel.from_xml_path(str(ASSET))
     m.opt.timestep = control_dt / substeps
@@ -83,7 +83,7 @@ def _name2id(m, kind, name) -> int:
 
 
 def make_info(m: mujoco.MjModel) -> ModelInfo:
-    from mjx_posture import model_facts as F
+    from mjx_posture.sim import model_facts as F
 
     jid = {c: _name2id(m, mujoco.mjtObj.mjOBJ_JOINT, c) for c in COORDINATES}
     coord_qpos = np.array([m.jnt_qposadr[jid[c]] for c in COORDINATES])

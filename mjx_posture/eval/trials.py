@@ -1,13 +1,13 @@
 """The paper's tests as a library: what each test is, running them, summarising them.
 
 :func:`build_trials` lists the tests of the protocols (``drop``, ``noise``, ``incline``,
-``oblique``: see :mod:`mjx_posture.evaluate`) over the test seeds as a :class:`TrialSet`;
+``oblique``: see :mod:`mjx_posture.eval.evaluate`) over the test seeds as a :class:`TrialSet`;
 :func:`trial_key` is each test's PRNG key; an :class:`Evaluator` runs the tests in
 compiled blocks and returns each one's standing duration and broken code;
 :func:`summarise`, :func:`markdown` and :func:`broken_counts` turn those into results.
 :func:`record_episode` records one episode in full for the figures, videos and exports.
 The command line, ``python -m mjx_posture.evaluate``, and the loading of runs are
-:mod:`mjx_posture.evaluate`.
+:mod:`mjx_posture.eval.evaluate`.
 """
 
 from __future__ import annotations
@@ -103,8 +103,8 @@ class Evaluator:
         import jax
 
         from mjx_posture import devices as dv
-        from mjx_posture import episodes
-        from mjx_posture.scenario import Scenario
+        from mjx_posture.sim import episodes
+        from mjx_posture.sim.scenario import Scenario
 
         block = block or default_block()
         mesh = dv.mesh(devices, **{"--block": block})
@@ -134,7 +134,7 @@ class Evaluator:
         of the simulation, not standing time, and :func:`summarise` keeps them apart."""
         import jax.numpy as jnp
 
-        from mjx_posture.scenario import Scenario
+        from mjx_posture.sim.scenario import Scenario
 
         n = len(tests)
         out, broken = np.zeros(n), np.zeros(n, int)
@@ -163,8 +163,8 @@ def record_episode(env, agent, actor, norm, scenario, key, steps: int):
     import jax
     import jax.numpy as jnp
 
-    from mjx_posture.observation import OBS_GROUPS
-    from mjx_posture.rollouts import rollout
+    from mjx_posture.sim.observation import OBS_GROUPS
+    from mjx_posture.sim.rollouts import rollout
 
     def policy(p, obs, _):
         a, det = agent.policy(p[0], p[1], obs, details=True)

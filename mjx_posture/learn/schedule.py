@@ -22,7 +22,7 @@ import numpy as np
 from flax import struct
 
 from mjx_posture.config import PARTS, StageConfig
-from mjx_posture.networks import actor_part
+from mjx_posture.learn.networks import actor_part
 
 
 @struct.dataclass

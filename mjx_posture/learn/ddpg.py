@@ -25,10 +25,10 @@ import jax.numpy as jnp
 import optax
 from flax import struct
 
-from mjx_posture import schedule
+from mjx_posture.learn import schedule
 from mjx_posture.config import DDPGConfig, NetworkConfig
-from mjx_posture.networks import Critic, ModularActor
-from mjx_posture.replay import Transition
+from mjx_posture.learn.networks import Critic, ModularActor
+from mjx_posture.learn.replay import Transition
 from mjx_posture.sweep import HParams
 
 

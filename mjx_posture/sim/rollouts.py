@@ -2,10 +2,10 @@
 ``num_steps`` steps under ``lax.scan``, recording what ``keep`` picks from each step.
 
 :func:`rollout` is the public one (``from mjx_posture import rollout``); DAgger's data
-collection (:func:`mjx_posture.imitation.collect`), the recorded episodes of the figures
-and videos (:func:`mjx_posture.trials.record_episode`) and the env-throughput benchmarks
+collection (:func:`mjx_posture.learn.imitation.collect`), the recorded episodes of the figures
+and videos (:func:`mjx_posture.eval.trials.record_episode`) and the env-throughput benchmarks
 are built on it. Evaluation, which stops early once every test has fallen, runs
-:func:`mjx_posture.episodes.until_fallen` instead.
+:func:`mjx_posture.sim.episodes.until_fallen` instead.
 """
 
 from __future__ import annotations

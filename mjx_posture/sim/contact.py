@@ -14,8 +14,8 @@ floor plane, exactly as the published model defines it:
 The floor is an arbitrary plane (normal, point): an inclined ground is just another
 normal, per environment, with no change to the MuJoCo model. The force law is stiff (the
 friction regularisation most of all: ~1e4 N s/m under a loaded heel against a foot of
-1.6 kg), so :mod:`mjx_posture.physics` takes its stiffness and damping into a linearly
-implicit step (:func:`step_matrix`); :mod:`mjx_posture.env` defaults to 1 ms.
+1.6 kg), so :mod:`mjx_posture.sim.physics` takes its stiffness and damping into a linearly
+implicit step (:func:`step_matrix`); :mod:`mjx_posture.sim.env` defaults to 1 ms.
 """
 
 from __future__ import annotations
@@ -29,8 +29,8 @@ import numpy as np
 from flax import struct
 from mujoco import mjx
 
-from mjx_posture import model_facts as F
-from mjx_posture.model import FOOT_GEOMS
+from mjx_posture.sim import model_facts as F
+from mjx_posture.sim.model import FOOT_GEOMS
 
 HC = F.HUNT_CROSSLEY
 K_EFF = HC["stiffness"] ** (2.0 / 3.0) / 2.0  # two surfaces of equal stiffness, in series
@@ -59,7 +59,7 @@ def spheres(m: mujoco.MjModel) -> Spheres:
 def plane_normal(forward, lateral):
     """Unit normal of a floor pitched by ``forward`` (toes up) and rolled by ``lateral``
     (left side up), both radians, in MuJoCo's frame (z up, y left): R_x(lateral)
-    R_y(-forward) applied to +z, the rotation :func:`mjx_posture.env.floor_quat` gives."""
+    R_y(-forward) applied to +z, the rotation :func:`mjx_posture.sim.env.floor_quat` gives."""
     return jnp.stack([-jnp.sin(forward), -jnp.cos(forward) * jnp.sin(lateral),
                       jnp.cos(forward) * jnp.cos(lateral)])
 

@@ -13,7 +13,7 @@ from __future__ import annotations
 import jax
 import jax.numpy as jnp
 
-from mjx_posture.env import EnvState
+from mjx_posture.sim.env import EnvState
 
 
 class PointReach:

@@ -3,8 +3,8 @@
 :func:`until_fallen` steps a batch of envs with a policy until every env has ended (a
 fall, a broken state or the env's own time limit) or ``max_steps`` control steps have
 run, in compiled chunks inside a ``while_loop``, so long horizons cost only what the
-longest-standing env needs. :class:`mjx_posture.trials.Evaluator` (the paper's tests)
-and :mod:`mjx_posture.es` (controller fitness) both measure standing with it.
+longest-standing env needs. :class:`mjx_posture.eval.trials.Evaluator` (the paper's tests)
+and :mod:`mjx_posture.learn.es` (controller fitness) both measure standing with it.
 
 An env that has ended is frozen where it ended: nothing after a fall is physical (only
 the feet have contacts), and a broken state must not be stepped on.

@@ -3,7 +3,7 @@
 Policy checkpoints (``best_reward``, ``best_mean10``, ``best_median10``,
 ``stage_<name>_end`` and their later-stage variants) hold ``{"actor": params,
 "normalizer": {...}}`` with a leading seed axis, plus JSON metadata; ``latest`` holds the
-whole learner state for ``--resume``, stored by name (:mod:`mjx_posture.learner_state`). Orbax writes each save to a temporary directory
+whole learner state for ``--resume``, stored by name (:mod:`mjx_posture.learn.learner_state`). Orbax writes each save to a temporary directory
 and renames it when complete, so a killed run never leaves a half-written checkpoint.
 """
 
@@ -72,7 +72,7 @@ def load_policy(run_dir: Path, name: str = "best_median10"):
     deterministic action.
     """
     from mjx_posture import config as cfgmod
-    from mjx_posture.ddpg import Normalizer
+    from mjx_posture.learn.ddpg import Normalizer
 
     run_dir = Path(run_dir)
     cfg_path = run_dir / "config.yaml"
@@ -87,8 +87,8 @@ def load_policy(run_dir: Path, name: str = "best_median10"):
 
 
 def make_agent(cfg):
-    from mjx_posture.ddpg import DDPG
-    from mjx_posture.env import ACTION_SIZE
-    from mjx_posture.observation import OBS_GROUPS, OBS_SIZE
+    from mjx_posture.learn.ddpg import DDPG
+    from mjx_posture.sim.env import ACTION_SIZE
+    from mjx_posture.sim.observation import OBS_GROUPS, OBS_SIZE
 
     return DDPG(cfg.ddpg, cfg.network, OBS_GROUPS, OBS_SIZE, ACTION_SIZE)

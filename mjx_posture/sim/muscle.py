@@ -32,8 +32,8 @@ import jax.numpy as jnp
 import numpy as np
 from flax import struct
 
-from mjx_posture import model_facts as F
-from mjx_posture.model_facts import MUSCLE_NAMES
+from mjx_posture.sim import model_facts as F
+from mjx_posture.sim.model_facts import MUSCLE_NAMES
 
 C = F.THELEN_COMMON
 _E3 = math.exp(3.0)

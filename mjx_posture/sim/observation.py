@@ -10,7 +10,7 @@ Observation (169 values, :data:`OBS_GROUPS`), OpenSim frame (X forward, Y up, Z 
   angle, 0, 0); accelerations are those of the last physics step (0 after a reset);
 * ``activation`` 22: muscle activations, OpenSim muscle order.
 
-:func:`observe` is the noise-free vector; :mod:`mjx_posture.env` adds the perception noise.
+:func:`observe` is the noise-free vector; :mod:`mjx_posture.sim.env` adds the perception noise.
 """
 
 from __future__ import annotations
@@ -62,7 +62,7 @@ def _joint_obs(info, v):
 
 def observe(info, d, qacc, activation):
     """Noise-free 169-vector from kinematics-consistent MJX data ``d``; ``info`` is the
-    model's :class:`~mjx_posture.model.ModelInfo` (which bodies and dofs are observed)."""
+    model's :class:`~mjx_posture.sim.model.ModelInfo` (which bodies and dofs are observed)."""
     pos, rot = _body_obs(info, d.xpos, d.xmat)
     return jnp.concatenate([pos, rot, _joint_obs(info, d.qpos), _joint_obs(info, d.qvel),
                             _joint_obs(info, qacc), activation]).astype(jnp.float32)

@@ -17,7 +17,7 @@ TIMING_FIELDS = ("wall_s", "env_steps_per_s", "updates_per_s")
 
 
 def fields(cfg) -> tuple:
-    from mjx_posture import diagnostics
+    from mjx_posture.learn import diagnostics
 
     return METRIC_FIELDS + diagnostics.fields(cfg.network.num_policies)
 
@@ -26,7 +26,7 @@ def metric_rows(cfg, stats, chunk: int, variants, wall: float, d_steps: int, d_u
                 anchored: bool = False):
     """One ``metrics.csv`` row per agent for a chunk's (host) stats. ``anchored``: whether
     the update computed ``anchor_mse`` (``DDPG.anchored``); else its column stays empty."""
-    from mjx_posture import diagnostics
+    from mjx_posture.learn import diagnostics
 
     rows = []
     for s, variant in enumerate(variants):

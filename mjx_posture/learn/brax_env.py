@@ -1,12 +1,12 @@
 """Our standing env behind Brax's ``Env`` interface (needs the optional extra ``brax``).
 
-    from mjx_posture.brax_env import BraxPostureEnv
+    from mjx_posture.learn.brax_env import BraxPostureEnv
     env = BraxPostureEnv(drop_height={"uniform": [0.0, 0.04]})   # make_env's overrides
     state = jax.jit(env.reset)(key); state = jax.jit(env.step)(state, action)
 
 so Brax's trainers (``brax.training.agents.ppo.train``) and its wrappers (episode limit,
 auto-reset, vmap) run on it, and users of Brax and MuJoCo Playground can try the task
-with their own code. The wrapped :class:`mjx_posture.env.EnvState` is the
+with their own code. The wrapped :class:`mjx_posture.sim.env.EnvState` is the
 ``pipeline_state``.
 
 * Actions are Brax's, in [-1, 1] (its tanh-squashed policies); the excitation of each
@@ -29,10 +29,10 @@ import jax.numpy as jnp
 try:
     from brax.envs.base import Env, State
 except ImportError as e:  # pragma: no cover - exercised only without the extra
-    raise ImportError("mjx_posture.brax_env needs Brax: pip install 'mjx_posture[brax]'") from e
+    raise ImportError("mjx_posture.learn.brax_env needs Brax: pip install 'mjx_posture[brax]'") from e
 
-from mjx_posture.env import ACTION_SIZE, make_env
-from mjx_posture.observation import OBS_SIZE
+from mjx_posture.sim.env import ACTION_SIZE, make_env
+from mjx_posture.sim.observation import OBS_SIZE
 
 BEYOND_ANY_EPISODE = 1e6  # s: the wrapped env never truncates by itself
 
@@ -43,7 +43,7 @@ def excitation(action):
 
 
 class BraxPostureEnv(Env):
-    """:class:`mjx_posture.env.PostureEnv` as a ``brax.envs.base.Env``."""
+    """:class:`mjx_posture.sim.env.PostureEnv` as a ``brax.envs.base.Env``."""
 
     def __init__(self, config=None, **overrides):
         overrides["time_limit"] = BEYOND_ANY_EPISODE

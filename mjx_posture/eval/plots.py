@@ -18,7 +18,7 @@ from pathlib import Path
 
 import numpy as np
 
-from mjx_posture.model_facts import MUSCLE_NAMES
+from mjx_posture.sim.model_facts import MUSCLE_NAMES
 
 
 def _plt():
@@ -172,7 +172,7 @@ def _save_curve(plt, fig, ax, out: Path, xlabel: str, ylabel: str, title: str, l
 
 def es_curve(csv_path: Path, out: Path, title: str = "") -> Path:
     """Fitness of the population (mean, best member) and of the mean controller, and the
-    episode horizon, against wall-clock time (``es.csv`` of :mod:`mjx_posture.es`); one
+    episode horizon, against wall-clock time (``es.csv`` of :mod:`mjx_posture.learn.es`); one
     set of lines per seed of a ``--seeds`` run (the mean controller's line labelled)."""
     plt = _plt()
     by_seed = _rows_by(csv_path, "seed")
@@ -220,7 +220,7 @@ def training_curve(csv_path: Path, out: Path, title: str = "") -> Path:
 
 def ppo_curve(csv_path: Path, out: Path, title: str = "") -> Path:
     """Standing seconds per evaluation episode of Brax's periodic evaluations against env
-    steps (``progress.csv`` of :mod:`mjx_posture.ppo`)."""
+    steps (``progress.csv`` of :mod:`mjx_posture.learn.ppo`)."""
     plt = _plt()
     rows = list(csv.DictReader(Path(csv_path).open()))
     x = np.array([int(r["env_steps"]) for r in rows])

@@ -24,7 +24,7 @@ import jax
 import jax.numpy as jnp
 from flax import struct
 
-from mjx_posture.env import REWARD_TERMS
+from mjx_posture.sim.env import REWARD_TERMS
 
 
 @struct.dataclass

@@ -6,8 +6,8 @@
 ``substeps`` physics steps with the excitations held constant, as in osim-rl.
 
 Observation: 169 values in six groups (:data:`OBS_GROUPS`), laid out and built by
-:mod:`mjx_posture.observation`. Each env's test conditions (drop height, floor
-inclination, noise levels) are a :class:`Scenario` (:mod:`mjx_posture.scenario`),
+:mod:`mjx_posture.sim.observation`. Each env's test conditions (drop height, floor
+inclination, noise levels) are a :class:`Scenario` (:mod:`mjx_posture.sim.scenario`),
 sampled from the config by ``reset`` or given to ``reset_with``.
 
 Perception noise (Gaussian, per-env sigma) is added to the whole observation; actuation
@@ -28,7 +28,7 @@ Termination (``done = 1``, ``info["terminated"] = 1``):
   tilt and rotation; forward and backward collapses still end by height alone.
 * a broken state: anything non-finite (``info["nonfinite"]`` counts such steps), or a
   physically implausible one (``info["implausible"]`` counts them; bounds in
-  :data:`IMPLAUSIBLE`). Neither is ever standing time: :mod:`mjx_posture.evaluate`
+  :data:`IMPLAUSIBLE`). Neither is ever standing time: :mod:`mjx_posture.eval.evaluate`
   reports such tests separately and the trainer refuses their transitions.
 
 Truncation: the time limit.
@@ -36,7 +36,6 @@ Truncation: the time limit.
 
 from __future__ import annotations
 
-from typing import Any, Callable
 
 import jax
 import jax.numpy as jnp
@@ -46,19 +45,19 @@ from flax import struct
 from mujoco import mjx
 
 from mjx_posture import config as cfgmod
-from mjx_posture import contact as hc
-from mjx_posture import model as modelmod
-from mjx_posture import muscle as mus
-from mjx_posture import observation as obsmod
-from mjx_posture import physics
+from mjx_posture.sim import contact as hc
+from mjx_posture.sim import model as modelmod
+from mjx_posture.sim import muscle as mus
+from mjx_posture.sim import observation as obsmod
+from mjx_posture.sim import physics
 from mjx_posture.config import EnvConfig
-from mjx_posture.model_facts import GRAVITY
+from mjx_posture.sim.model_facts import GRAVITY
 # The observation's layout and the per-env scenario have modules of their own; all their
-# public names stay importable from here too (``from mjx_posture.env import Scenario``);
+# public names stay importable from here too (``from mjx_posture.sim.env import Scenario``);
 # OBS_GROUP_SIZES, euler_xyz and sample_dist only for that.
-from mjx_posture.observation import OBS_GROUP_SIZES, OBS_GROUPS, OBS_SIZE, euler_xyz  # noqa: F401
-from mjx_posture.scenario import Scenario, floor_quat, sample_dist, sample_scenario  # noqa: F401
-from mjx_posture.rollouts import rollout  # noqa: F401,E402  (public name)
+from mjx_posture.sim.observation import OBS_GROUP_SIZES, OBS_GROUPS, OBS_SIZE, euler_xyz  # noqa: F401
+from mjx_posture.sim.scenario import Scenario, floor_quat, sample_dist, sample_scenario  # noqa: F401
+from mjx_posture.sim.rollouts import rollout  # noqa: F401,E402  (public name)
 
 ACTION_SIZE = 22
 # Eq. (2)'s penalty terms by name, in the paper's order: sum(m^2), (H - H0)^2, the left

@@ -15,11 +15,11 @@ one for every feature:
 * the pelvis's horizontal position over the feet (forward and lateral, relative to the
   midpoint of the two calcaneus origins), per 5 cm: the balance error.
 
-22 x 25 + 22 = 572 parameters, tuned by :mod:`mjx_posture.es`. The zero-padded slots of
+22 x 25 + 22 = 572 parameters, tuned by :mod:`mjx_posture.learn.es`. The zero-padded slots of
 the observation (locked hip rotation, the knees' and ankles' unused coordinates) carry
 nothing and are left out, and so is the pelvis's absolute position on the ground.
 
-Controllers follow the agent interface that :class:`mjx_posture.evaluate.Evaluator`
+Controllers follow the agent interface that :class:`mjx_posture.eval.trials.Evaluator`
 uses, ``policy(params, norm, obs) -> excitations in [0, 1]`` (``norm`` is ignored), and
 :meth:`LinearFeedback.rollout_fn` gives the ``policy_fn(params, obs, key)`` form of
 :func:`mjx_posture.rollout`. :func:`save` / :func:`load` keep one in an ``.npz``, and
@@ -36,13 +36,13 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from mjx_posture.env import ACTION_SIZE, OBS_GROUPS, OBS_SIZE
-from mjx_posture.model import OBS_BODIES, OBS_JOINTS
+from mjx_posture.sim.env import ACTION_SIZE, OBS_GROUPS, OBS_SIZE
+from mjx_posture.sim.model import OBS_BODIES, OBS_JOINTS
 
 HIGHEST = jax.lax.Precision.HIGHEST
 # The controller tuned by ``benchmarks/gpu_es.sh`` (OpenAI-ES, 1024 members x 4 envs, 0-10
 # cm drops, 103 generations, 402 s on an H200); RESULTS.md has its evaluation.
-PRETRAINED = Path(__file__).resolve().parent / "assets" / "linear_feedback_es.npz"
+PRETRAINED = Path(__file__).resolve().parent.parent / "assets" / "linear_feedback_es.npz"
 ANGLE_SCALE = 0.1  # rad
 VELOCITY_SCALE = 1.0  # rad/s
 POSITION_SCALE = 0.05  # m
@@ -89,7 +89,7 @@ class LinearFeedback:
     @staticmethod
     def standing_reference(env) -> np.ndarray:
         """The noise-free observation of the default standing start (no drop)."""
-        from mjx_posture.env import Scenario
+        from mjx_posture.sim.env import Scenario
 
         return np.asarray(env.reset_with(jax.random.PRNGKey(0), Scenario.make()).obs)
 

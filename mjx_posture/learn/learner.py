@@ -1,14 +1,14 @@
 """The compiled training loop: one ``lax.scan`` chunk of DDPG iterations on the device.
 
 :func:`build` returns a :class:`Learner` of pure functions the trainer compiles:
-``init(key)`` makes a seed's :class:`~mjx_posture.learner_state.LearnerState`;
+``init(key)`` makes a seed's :class:`~mjx_posture.learn.learner_state.LearnerState`;
 ``chunk(state, plan, hp, sources)`` runs ``chunk_steps`` iterations, each (1) acting in
 ``num_envs`` environments with exploration noise, (2) stepping them (auto-reset), (3)
 writing the transitions to the device replay buffer, (4) doing ``updates_per_step``
 masked DDPG updates, and (5) tracking the paper's checkpoint-selection rules and the
-diagnostics (:mod:`mjx_posture.diagnostics`) at every episode end; then (6) it runs the
+diagnostics (:mod:`mjx_posture.learn.diagnostics`) at every episode end; then (6) it runs the
 stage machine: a stage whose budget is spent ends, and the next begins from its
-``init_from`` (:class:`~mjx_posture.schedule.StagePlan`), all as traced selects, so the
+``init_from`` (:class:`~mjx_posture.learn.schedule.StagePlan`), all as traced selects, so the
 host only reports and writes checkpoints. ``hp`` (:class:`~mjx_posture.sweep.HParams`)
 holds the agent's numeric DDPG settings as traced values; the trainer vmaps
 ``num_seeds`` agents, times the variants of a sweep (:mod:`mjx_posture.sweep`), side by
@@ -51,15 +51,15 @@ def build(cfg, env=None, mesh=None) -> Learner:
     """
     import jax
     import jax.numpy as jnp
-    from mjx_posture import diagnostics, replay, schedule
+    from mjx_posture.learn import diagnostics, replay, schedule
     from mjx_posture import sweep as sw
-    from mjx_posture.ddpg import DDPG
-    from mjx_posture.env import make_env
-    from mjx_posture.learner_state import Best, LearnerState, Policy
+    from mjx_posture.learn.ddpg import DDPG
+    from mjx_posture.sim.env import make_env
+    from mjx_posture.learn.learner_state import Best, LearnerState, Policy
 
     if env is None:
         env = make_env(cfg.env, auto_reset=True)
-        obs_groups = __import__("mjx_posture.env", fromlist=["OBS_GROUPS"]).OBS_GROUPS
+        obs_groups = __import__("mjx_posture.sim.env", fromlist=["OBS_GROUPS"]).OBS_GROUPS
     else:
         obs_groups = env.obs_groups
     agent = DDPG(cfg.ddpg, cfg.network, obs_groups, env.observation_size, env.action_size,

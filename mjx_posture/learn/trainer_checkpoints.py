@@ -1,9 +1,9 @@
-"""The trainer's checkpoints: what :class:`mjx_posture.trainer.Trainer` writes and reads.
+"""The trainer's checkpoints: what :class:`mjx_posture.learn.trainer.Trainer` writes and reads.
 
 ``latest`` (the whole learner state, its stage machine included, for ``--resume``),
 the policy checkpoints ``best_*`` (the paper's selection rules, per stage) and
 ``stage_<name>_end``, and the warm start of a stage from a policy checkpoint
-(``init_from``). The files themselves are :mod:`mjx_posture.checkpoint`'s.
+(``init_from``). The files themselves are :mod:`mjx_posture.learn.checkpoint`'s.
 """
 
 from __future__ import annotations
@@ -14,9 +14,9 @@ import numpy as np
 
 
 class TrainerCheckpoints:
-    """Checkpoint methods of :class:`~mjx_posture.trainer.Trainer`, a mixin: they use its
+    """Checkpoint methods of :class:`~mjx_posture.learn.trainer.Trainer`, a mixin: they use its
     ``cfg``, ``out``, ``num_agents``, ``chunk_index``, ``saved_best``, ``stage_end_trees``
-    and :meth:`~mjx_posture.trainer.Trainer.place`."""
+    and :meth:`~mjx_posture.learn.trainer.Trainer.place`."""
 
     def _policy_tree(self, policy):
         import jax
@@ -34,8 +34,8 @@ class TrainerCheckpoints:
     def save_latest(self, carry):
         """The whole learner state by name (its stage machine included), and the host's
         record of the checkpoints already written."""
-        from mjx_posture import checkpoint as ck
-        from mjx_posture import learner_state as ls
+        from mjx_posture.learn import checkpoint as ck
+        from mjx_posture.learn import learner_state as ls
 
         host = dict(chunk_index=self.chunk_index, saved_best={k: v for k, v in self.saved_best.items()})
         ck.save(self.out, "latest", ls.to_named(carry), self._meta(host=host, layout=ls.LAYOUT),
@@ -44,8 +44,8 @@ class TrainerCheckpoints:
     def restore_latest(self, template):
         import jax
 
-        from mjx_posture import checkpoint as ck
-        from mjx_posture import learner_state as ls
+        from mjx_posture.learn import checkpoint as ck
+        from mjx_posture.learn import learner_state as ls
 
         tree, meta = ck.load(self.out, "latest")
         if meta.get("layout") != ls.LAYOUT:
@@ -71,8 +71,8 @@ class TrainerCheckpoints:
         """Write the ``best_*`` checkpoints (of the stage each agent trained in this chunk)
         whose episode index moved since the last save. ``best``: rule -> Best, as the
         chunk left it before the stage machine moved."""
-        from mjx_posture import checkpoint as ck
-        from mjx_posture import schedule
+        from mjx_posture.learn import checkpoint as ck
+        from mjx_posture.learn import schedule
 
         groups = {}
         for st in sorted({int(x) for x in np.asarray(stats["stage"])}):
@@ -95,7 +95,7 @@ class TrainerCheckpoints:
         times). ``policy``: the actors and normalisers as the stage left them."""
         import jax
 
-        from mjx_posture import checkpoint as ck
+        from mjx_posture.learn import checkpoint as ck
 
         stage_i = int(np.asarray(stats["stage"])[seed])
         name = f"stage_{self.cfg.stages[stage_i].name}_end"
@@ -116,15 +116,15 @@ class TrainerCheckpoints:
     # ------------------------------------------------------------------ warm starts
     def policy_rows(self, name):
         """Another run's policy checkpoint (``RUN_DIR:NAME``, e.g. a cloned actor,
-        ``runs/bc:imitation``) as a :class:`~mjx_posture.learner_state.Policy` with a row
+        ``runs/bc:imitation``) as a :class:`~mjx_posture.learn.learner_state.Policy` with a row
         per agent, on the devices. A checkpoint of one agent fills every row; one of
         several gives each agent its own (by seed index, for every variant of a sweep,
         when it has ``num_seeds`` rows)."""
         import jax
 
-        from mjx_posture import checkpoint as ck
-        from mjx_posture.ddpg import Normalizer
-        from mjx_posture.learner_state import Policy
+        from mjx_posture.learn import checkpoint as ck
+        from mjx_posture.learn.ddpg import Normalizer
+        from mjx_posture.learn.learner_state import Policy
 
         run, _, ckpt = name.rpartition(":")
         tree, _ = ck.load(Path(run), ckpt)

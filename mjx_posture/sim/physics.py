@@ -7,7 +7,7 @@ pump energy into the stiff tendons):
     fwd_position, fwd_velocity -> muscle tendon forces + passive joint limits
     -> contact forces (Hunt-Crossley, or MuJoCo's constraint solve)
     -> linearly implicit Euler: (M + dt C + dt^2 K) qacc = f, semi-implicit positions
-    -> activation and fibre-length updates (implicit, see :mod:`mjx_posture.muscle`).
+    -> activation and fibre-length updates (implicit, see :mod:`mjx_posture.sim.muscle`).
 """
 
 from __future__ import annotations
@@ -22,10 +22,10 @@ from mujoco import mjx
 from mujoco.mjx._src import smooth as mjx_smooth
 from mujoco.mjx._src import support as mjx_support
 
-from mjx_posture import contact as hc
-from mjx_posture import model_facts as F
-from mjx_posture import muscle as mus
-from mjx_posture.model import ModelInfo
+from mjx_posture.sim import contact as hc
+from mjx_posture.sim import model_facts as F
+from mjx_posture.sim import muscle as mus
+from mjx_posture.sim.model import ModelInfo
 
 # CoordinateLimitForce constants in SI (OpenSim's are per degree).
 LIMIT_K = F.LIMIT_STIFFNESS_PER_DEG * 180.0 / np.pi  # N m / rad
@@ -100,7 +100,7 @@ def physics_step(m: mjx.Model, info: ModelInfo, p: mus.MuscleParams,
     """Advance physics and muscles by one timestep ``m.opt.timestep``.
 
     With ``spheres`` the feet touch the floor through the Hunt-Crossley law
-    (:mod:`mjx_posture.contact`, MuJoCo contacts must be disabled in ``m``); without,
+    (:mod:`mjx_posture.sim.contact`, MuJoCo contacts must be disabled in ``m``); without,
     through MuJoCo's own soft contacts (the MJCF pairs).
 
     Velocities advance by linearly implicit Euler: the stiff force laws (Hunt-Crossley

@@ -14,14 +14,14 @@ from pathlib import Path
 
 import numpy as np
 
-from mjx_posture.model_facts import BODY_NAMES, COORDINATES, MUSCLE_NAMES
+from mjx_posture.sim.model_facts import BODY_NAMES, COORDINATES, MUSCLE_NAMES
 
 TRANSLATIONS = ("pelvis_tx", "pelvis_ty", "pelvis_tz")
 
 
 def coordinates(ep: dict) -> np.ndarray:
     """(T, 14) OpenSim coordinates from the recorded MuJoCo qpos (all joints scalar)."""
-    from mjx_posture import model as modelmod
+    from mjx_posture.sim import model as modelmod
 
     m = modelmod.load_mj_model()
     info = modelmod.make_info(m)

@@ -1,0 +1,286 @@
+"""The paper's evaluation: standing duration after a drop, under noise and on inclines.
+
+    python -m mjx_posture.evaluate --run runs/NAME [--checkpoint best_median10]
+        [--protocol all|drop|noise|incline|oblique] [--horizon 600] --out DIR
+    python -m mjx_posture.evaluate --compare runs/A runs/B[:CHECKPOINT] ... --out DIR
+    python -m mjx_posture.evaluate --pretrained [NAME] ... --out DIR
+
+A run is a training run (``mjx_posture.train``), an ES run (``mjx_posture.learn.es``: its
+``controller.npz``) or a Brax PPO run (``mjx_posture.learn.ppo``: its deterministic policy);
+``--checkpoint`` applies to training runs only. ``--pretrained`` evaluates an agent shipped
+inside the package (:mod:`mjx_posture.eval.pretrained`), with no run or training needed.
+
+Standing duration: seconds until the episode first ends by a fall (pelvis below 0.6 m,
+or rolled beyond the env's ``termination_roll_deg``; exact to the 0.01 s control step),
+or the horizon if it never does. A test that ends in a non-finite or physically
+implausible state is *broken*: it never counts as standing time, is counted per
+condition (``nonfinite``, ``implausible``), and makes ``--strict`` exit with status 3. Every test runs over the paper's
+five test seeds {10638, 12190, 12944, 13734, 14798}; a seed fixes the random draws of its
+tests (drop heights within a bin, inclinations, noise).
+
+Protocols (``n`` = ``--per-condition`` draws per condition and seed):
+
+* ``drop``: flat ground; drop heights in each 1 cm bin from 0 to 10 cm (Fig. 4a);
+* ``noise``: 6 cm drop; Gaussian perception noise sigma in {0, 0.01, ..., 0.64} on every
+  observation (Fig. 3), and the same sigmas as actuation noise on the excitations;
+* ``incline``: forward or lateral inclination theta ~ N(mu, 2.5 deg) clipped to +-10 deg,
+  mu in {-2.5, 0, 2.5} deg; drop 0-4 cm plus the paper's sin(theta)/2 offset (Fig. 4b, c);
+* ``oblique``: forward and lateral inclination both U(-2.5, 2.5) deg; drop 0-4 cm.
+
+Long horizons are cheap: envs run in fixed-size blocks inside a ``while_loop`` that stops
+as soon as every env of the block has fallen (or at the horizon). Each test's random
+key is a function of the test itself, never of its place in a batch. On CPU the
+default block is 1: XLA's CPU vector code rounds a few ULP differently depending on
+which envs share a SIMD register, and a falling body can turn that into a one-step
+(0.01 s) difference in roughly one test in ten; with one test per block the result is
+exactly independent of how many tests run. ``--block N`` trades that for speed.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+# The library half (the tests, the Evaluator, the summaries) is mjx_posture.eval.trials; all of
+# its names stay importable from here too (mjx_posture.eval.evaluate.Evaluator, ...).
+from mjx_posture.eval.trials import (  # noqa: F401  (INCLINE_MEANS, NOISE_SIGMAS, TrialSet, trial_key: re-exported)
+    INCLINE_MEANS, NOISE_SIGMAS, PAPER_TEST_SEEDS, PROTOCOLS, Evaluator, TrialSet,
+    broken_counts, build_trials, default_block, markdown, record_episode, summarise,
+    trial_key)
+
+
+# ---------------------------------------------------------------------------- CLI
+def parse_args(argv=None):
+    ap = argparse.ArgumentParser(prog="python -m mjx_posture.evaluate", description=__doc__,
+                                 formatter_class=argparse.RawDescriptionHelpFormatter)
+    g = ap.add_mutually_exclusive_group(required=True)
+    g.add_argument("--run", type=Path, help="a training, ES or PPO run directory")
+    g.add_argument("--compare", nargs="+", metavar="RUN[:CHECKPOINT]",
+                   help="several agents side by side: runs, each optionally with its own "
+                        "checkpoint (runs/it:best_median10 runs/it:refine_best_reward)")
+    g.add_argument("--pretrained", nargs="?", const="clone_es", metavar="NAME",
+                   help="an agent shipped in the package (default clone_es; python -m "
+                        "mjx_posture.eval.pretrained --list)")
+    ap.add_argument("--checkpoint", default="best_median10", help="checkpoint name (default best_median10)")
+    ap.add_argument("--protocol", default="all", help=f"all or one of: {', '.join(PROTOCOLS)} (comma-separated ok)")
+    ap.add_argument("--horizon", type=float, default=600.0, help="seconds per test (default 600)")
+    ap.add_argument("--per-condition", type=int, default=4, help="draws per condition and test seed")
+    ap.add_argument("--seeds", type=int, nargs="+", default=list(PAPER_TEST_SEEDS), help="test seeds")
+    ap.add_argument("--block", type=int, default=0,
+                    help="envs per compiled block (default: 512 on GPU, 1 on CPU, see above)")
+    ap.add_argument("--devices", type=int, default=0,
+                    help="split each block over N devices (default: all GPUs; 1 on CPU)")
+    ap.add_argument("--episode-seconds", type=float, default=20.0,
+                    help="length of the recorded example episode (figures, video, export)")
+    ap.add_argument("--out", type=Path, required=True, help="output directory")
+    ap.add_argument("--no-figures", action="store_true")
+    ap.add_argument("--strict", action="store_true",
+                    help="exit with status 3 if any test ended in a non-finite or implausible state")
+    return ap.parse_args(argv)
+
+
+def protocols_from(arg: str):
+    if arg == "all":
+        return list(PROTOCOLS)
+    names = [p.strip() for p in arg.split(",") if p.strip()]
+    bad = [p for p in names if p not in PROTOCOLS]
+    if bad or not names:
+        raise SystemExit(f"--protocol {arg!r}: unknown {bad or arg}; allowed: all, {', '.join(PROTOCOLS)}")
+    return names
+
+
+def evaluate_run(run: Path, checkpoint: str, protocols, args, label_prefix: str):
+    """Evaluate every training seed of a run; returns {label: result} and episodes."""
+    import jax
+    import jax.numpy as jnp
+
+    from mjx_posture.sim.env import make_env
+    from mjx_posture.sim.scenario import Scenario
+
+    agent, actors, norm, env_cfg, train_seed, meta = load_agent(run, checkpoint)
+    env = make_env(env_cfg, time_limit=args.horizon)
+    devices = args.devices or (len(jax.devices()) if jax.devices()[0].platform == "gpu" else 1)
+    # On a CPU one test per block, or one per device when the tests are split.
+    block = args.block or (default_block() if devices == 1 else max(default_block(), devices))
+    try:
+        ev = Evaluator(env, agent, args.horizon, block=block, devices=devices)
+    except ValueError as e:
+        raise SystemExit(f"error: {e}") from None
+    tests = build_trials(protocols, args.per_condition, tuple(args.seeds))
+    n_seeds = jax.tree_util.tree_leaves(actors)[0].shape[0]
+    agents = describe_agents(meta, n_seeds)
+    values = meta.get("value")  # best_* checkpoints: -inf for a seed that recorded none
+    out, episodes = {}, {}
+    for s in range(n_seeds):
+        if values is not None and not np.isfinite(values[s]):
+            print(f"{run}: seed {s} has no {checkpoint!r} point; skipped", file=sys.stderr)
+            continue
+        actor = jax.tree_util.tree_map(lambda x: jnp.asarray(x[s]), actors)
+        nrm = jax.tree_util.tree_map(lambda x: jnp.asarray(x[s]), norm)
+        label = label_prefix if n_seeds == 1 else f"{label_prefix}#{s}"
+        print(f"{label}: {len(tests)} tests ({', '.join(protocols)}), horizon {args.horizon:g} s ...",
+              file=sys.stderr, flush=True)
+        t0 = time.perf_counter()
+        st, broken = ev.standing_times(actor, nrm, tests)
+        wall = time.perf_counter() - t0
+        ok = broken == 0
+        mean = f"{st[ok].mean():.2f} s" if ok.any() else "-"
+        print(f"{label}: mean standing {mean} over {ok.sum()} tests; broken: "
+              f"{np.sum(broken == 1)} non-finite, {np.sum(broken == 2)} implausible ({wall:.0f} s)",
+              file=sys.stderr, flush=True)
+        out[label] = dict(protocols=summarise(tests, st, broken),
+                          meta=dict(run=str(run), checkpoint=meta.get("checkpoint", checkpoint),
+                                    train_seed=train_seed,
+                                    seed_index=s, n_seeds=n_seeds, agent=agents[s],
+                                    n_tests=len(tests), wall_s=wall,
+                                    device=jax.devices()[0].device_kind, horizon=args.horizon))
+        sc = Scenario.make(drop_height=0.02, time_limit=args.episode_seconds)
+        episodes[label] = record_episode(env, agent, actor, nrm, sc, jax.random.PRNGKey(PAPER_TEST_SEEDS[0]),
+                                         int(round(args.episode_seconds / env.dt)))
+    return out, episodes
+
+
+def describe_agents(meta: dict, n: int) -> list[str]:
+    """What each of a checkpoint's ``n`` agents is: a sweep's values and seed index
+    (:func:`mjx_posture.sweep.describe`), else "" (seeds alone are labelled #i)."""
+    from mjx_posture import config as cfgmod
+    from mjx_posture import sweep as sw
+
+    data = meta.get("config")
+    if not isinstance(data, dict) or not data.get("sweep"):
+        return [""] * n
+    cfg = cfgmod.from_dict(cfgmod.TrainConfig, {k: v for k, v in data.items() if k not in cfgmod.RETIRED_KEYS})
+    return [sw.describe(cfg, i) for i in range(n)]
+
+
+def is_controller_run(run: Path) -> bool:
+    """An ES run (:mod:`mjx_posture.learn.es`): a controller.npz and no training config."""
+    return (Path(run) / "controller.npz").is_file() and not (Path(run) / "config.yaml").is_file()
+
+
+def is_ppo_run(run: Path) -> bool:
+    """A Brax PPO run (:mod:`mjx_posture.learn.ppo`)."""
+    from mjx_posture.learn.ppo import PARAMS
+
+    return (Path(run) / PARAMS).is_file() and (Path(run) / "ppo.json").is_file()
+
+
+def load_agent(run: Path, checkpoint: str):
+    """(agent, actor params [seeds, ...], normaliser, env config, training seed, meta) of
+    a training run's checkpoint, or of an ES run's controller or a PPO run's policy (one
+    seed, no separate normaliser; ``checkpoint`` is ignored)."""
+    import jax
+
+    from mjx_posture.learn import checkpoint as ck
+    from mjx_posture.learn import controllers
+    from mjx_posture.eval import pretrained
+    from mjx_posture.config import EnvConfig
+    from mjx_posture.eval.pretrained import is_pretrained_file
+
+    if is_pretrained_file(run):
+        agent, actors, norm, cfg, meta = pretrained.load(run)
+        return agent, actors, norm, cfg.env, cfg.seed, meta
+    if is_controller_run(run):
+        ctrl, params, _ = controllers.load(run / "controller.npz")
+        es_args = run / "es.json"
+        seed = json.loads(es_args.read_text()).get("seed") if es_args.is_file() else None
+        # One seed's W is (22, F); an ES run of several seeds stacks them.
+        if np.ndim(params["W"]) == 2:
+            params = jax.tree_util.tree_map(lambda x: np.asarray(x)[None], params)
+        # ES trains on the default env (drops aside); each test sets its own scenario.
+        return ctrl, jax.tree_util.tree_map(np.asarray, params), None, \
+            EnvConfig(), seed, {"checkpoint": "controller"}
+    if is_ppo_run(run):
+        from mjx_posture.learn import ppo
+
+        policy, params, meta = ppo.load_policy(run)
+        env = ppo.env_config(meta["config"])
+        return policy, jax.tree_util.tree_map(lambda x: np.asarray(x)[None], params), None, \
+            env, meta.get("seed"), {"checkpoint": "ppo_params"}
+    agent, actors, norm, cfg, meta = ck.load_policy(run, checkpoint)
+    return agent, actors, norm, cfg.env, cfg.seed, meta
+
+
+def agents_from(runs, default_checkpoint: str):
+    """``RUN`` or ``RUN:CHECKPOINT`` -> [(run, checkpoint, label)]; the label names the
+    checkpoint only where one was given, and must be unique."""
+    agents = []
+    for r in runs:
+        text = str(r)
+        if ":" in text and not Path(text).is_dir():
+            path, name = text.rsplit(":", 1)
+            agents.append((Path(path), name, f"{Path(path).name}:{name}"))
+        else:
+            agents.append((Path(text), default_checkpoint, Path(text).name))
+    labels = [a[2] for a in agents]
+    dup = sorted({x for x in labels if labels.count(x) > 1})
+    if dup:
+        raise SystemExit(f"--compare: {', '.join(dup)} named twice; give each run a distinct "
+                         "directory name or checkpoint (RUN:CHECKPOINT)")
+    return agents
+
+
+def main(argv=None):
+    args = parse_args(argv)
+    from mjx_posture.devices import setup_host_devices
+
+    setup_host_devices(args.devices)  # --devices N on a CPU: N host devices, before JAX starts
+    from mjx_posture.learn import checkpoint as ck
+
+    protocols = protocols_from(args.protocol)
+    if args.pretrained:
+        from mjx_posture.eval import pretrained
+
+        try:
+            agents = [(pretrained.path(args.pretrained), "pretrained", f"pretrained:{args.pretrained}")]
+        except FileNotFoundError as e:
+            raise SystemExit(f"--pretrained: {e}") from None
+    else:
+        agents = agents_from([args.run] if args.run else args.compare, args.checkpoint)
+    from mjx_posture.eval.pretrained import is_pretrained_file
+
+    for r, name, _ in agents:
+        if is_controller_run(r) or is_ppo_run(r) or is_pretrained_file(r):
+            continue
+        if not (r / "config.yaml").is_file():
+            raise SystemExit(f"{r}: not a training run (config.yaml), an ES run (controller.npz) "
+                             "or a PPO run (ppo_params.pkl)")
+        have = ck.available(r)
+        if name not in have:
+            raise SystemExit(f"{r}: no checkpoint {name!r}; available: {', '.join(have) or 'none'}")
+    args.out.mkdir(parents=True, exist_ok=True)
+    results, episodes = {}, {}
+    for r, name, label in agents:
+        res, eps = evaluate_run(r, name, protocols, args, label)
+        results.update(res)
+        episodes.update(eps)
+    (args.out / "results.json").write_text(json.dumps(results, indent=1))
+    (args.out / "results.md").write_text(markdown(results, args.horizon))
+    from mjx_posture.eval import export
+
+    for label, ep in episodes.items():
+        stem = label.replace("#", "_seed").replace(":", "_")
+        export.write_mot(args.out / f"{stem}_episode.mot", ep)
+        export.write_npz(args.out / f"{stem}_episode.npz", ep)
+    if not args.no_figures:
+        from mjx_posture.eval import plots
+
+        plots.all_figures(results, episodes, args.out)
+    print((args.out / "results.md").read_text())
+    nf, im = broken_counts(results)
+    if nf or im:
+        print(f"WARNING: {nf} test(s) ended in a non-finite state and {im} in a physically "
+              "implausible one; they are not standing time (see 'broken' in results.md)",
+              file=sys.stderr)
+        if args.strict:
+            return 3
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -1,0 +1,148 @@
+"""Agents shipped inside the package, usable on a fresh install without training.
+
+    python -m mjx_posture.evaluate --pretrained [NAME] --protocol drop --out DIR
+    python -m mjx_posture.render --pretrained [NAME] --out standing.mp4
+    python -m mjx_posture.pretrained --list
+    python -m mjx_posture.pretrained --from RUN[:CHECKPOINT] --name NAME [--seed-index I] --note "..."
+
+Each agent is one file, ``mjx_posture/assets/pretrained/NAME.npz``: the actor's
+parameters (``actor/<module>/<layer>/<param>``, float32, exactly as trained), the
+observation normaliser (``normalizer/mean|var|count``), the run's config (YAML, which
+fixes the networks and the env it was trained in) and a JSON record of where it came
+from (run, checkpoint, seed, note). :func:`load` returns what
+:func:`mjx_posture.learn.checkpoint.load_policy` returns for a run of one seed.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+from pathlib import Path
+
+import numpy as np
+
+DIR = Path(__file__).resolve().parent.parent / "assets" / "pretrained"
+DEFAULT = "clone_es"  # the paper's modular actor, cloned from the ES-tuned controller
+
+
+def available() -> list[str]:
+    return sorted(p.stem for p in DIR.glob("*.npz"))
+
+
+def path(name: str = DEFAULT) -> Path:
+    p = DIR / f"{name}.npz"
+    if not p.is_file():
+        raise FileNotFoundError(f"no pretrained agent {name!r}; available: {', '.join(available()) or 'none'}")
+    return p
+
+
+def is_pretrained_file(p) -> bool:
+    """Whether ``p`` is a shipped agent's file (what evaluate and render accept as a run)."""
+    p = Path(p)
+    return p.suffix == ".npz" and p.is_file() and p.parent == DIR
+
+
+def _flatten(tree, prefix: str) -> dict:
+    out = {}
+    for k, v in tree.items():
+        key = f"{prefix}/{k}"
+        out.update(_flatten(v, key) if isinstance(v, dict) else {key: np.asarray(v, np.float32)})
+    return out
+
+
+def _unflatten(flat: dict, prefix: str) -> dict:
+    tree: dict = {}
+    for key, v in flat.items():
+        if not key.startswith(prefix + "/"):
+            continue
+        node = tree
+        parts = key[len(prefix) + 1:].split("/")
+        for part in parts[:-1]:
+            node = node.setdefault(part, {})
+        node[parts[-1]] = v
+    return tree
+
+
+def load(name_or_path=DEFAULT):
+    """(agent, actor params [1, ...], normaliser [1, ...], TrainConfig, meta) of a shipped
+    agent, by name or by its file."""
+    import jax
+    import yaml
+
+    from mjx_posture import config as cfgmod
+    from mjx_posture.learn.checkpoint import make_agent
+    from mjx_posture.learn.ddpg import Normalizer
+
+    p = Path(name_or_path) if str(name_or_path).endswith(".npz") else path(str(name_or_path))
+    with np.load(p) as z:
+        flat = {k: z[k] for k in z.files}
+    cfg = cfgmod.from_dict(cfgmod.TrainConfig, yaml.safe_load(str(flat.pop("config_yaml"))))
+    meta = json.loads(str(flat.pop("meta_json")))
+    actor = _unflatten(flat, "actor")
+    norm = _unflatten(flat, "normalizer")
+    add = lambda x: np.asarray(x)[None]  # noqa: E731  (the one-seed axis of a run's checkpoint)
+    actors = jax.tree_util.tree_map(add, actor)
+    return (make_agent(cfg), actors, Normalizer(**{k: add(v) for k, v in norm.items()}), cfg,
+            dict(meta, checkpoint=f"pretrained:{p.stem}"))
+
+
+def export(source: str, name: str, seed_index: int = 0, note: str = "", directory: Path = DIR) -> Path:
+    """Write seed ``seed_index`` of the policy checkpoint ``RUN[:CHECKPOINT]`` (default
+    checkpoint best_median10) as ``directory/NAME.npz`` (atomically)."""
+    import jax
+
+    from mjx_posture.learn import checkpoint as ck
+    from mjx_posture import config as cfgmod
+
+    run, _, checkpoint = source.partition(":")
+    checkpoint = checkpoint or "best_median10"
+    _, actors, norm, cfg, meta = ck.load_policy(Path(run), checkpoint)
+    n = jax.tree_util.tree_leaves(actors)[0].shape[0]
+    if not 0 <= seed_index < n:
+        raise ValueError(f"--seed-index {seed_index}: {run}:{checkpoint} has seeds 0..{n - 1}")
+    pick = lambda t: jax.tree_util.tree_map(lambda x: np.asarray(x)[seed_index], t)  # noqa: E731
+    import yaml
+
+    one = cfgmod.replace(cfg, num_seeds=1, sweep=())
+    record = dict(source_run=str(run), source_checkpoint=checkpoint, seed_index=seed_index,
+                  train_seed=cfg.seed, note=note,
+                  source_meta={k: v for k, v in meta.items() if k not in ("config",)})
+    flat = dict(_flatten(pick(actors), "actor"),
+                **_flatten(pick(dict(mean=norm.mean, var=norm.var, count=norm.count)), "normalizer"))
+    directory.mkdir(parents=True, exist_ok=True)
+    out = directory / f"{name}.npz"
+    tmp = directory / f".{name}.tmp.npz"
+    np.savez_compressed(tmp, config_yaml=np.asarray(yaml.safe_dump(cfgmod.to_dict(one), sort_keys=False)),
+                        meta_json=np.asarray(json.dumps(record)), **flat)
+    os.replace(tmp, out)
+    return out
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(prog="python -m mjx_posture.pretrained", description=__doc__,
+                                 formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--list", action="store_true", help="list the shipped agents and where each came from")
+    ap.add_argument("--from", dest="source", metavar="RUN[:CHECKPOINT]", help="policy checkpoint to ship")
+    ap.add_argument("--name", help="the agent's name (its file: assets/pretrained/NAME.npz)")
+    ap.add_argument("--seed-index", type=int, default=0)
+    ap.add_argument("--note", default="", help="what it is, for --list and the reports")
+    args = ap.parse_args(argv)
+    if args.source:
+        if not args.name:
+            raise SystemExit("--from needs --name")
+        try:
+            print(f"wrote {export(args.source, args.name, args.seed_index, args.note)}")
+        except (ValueError, FileNotFoundError) as e:
+            raise SystemExit(f"error: {e}") from None
+        return 0
+    for n in available():
+        with np.load(path(n)) as z:
+            m = json.loads(str(z["meta_json"]))
+        print(f"{n}: {m['source_run']}:{m['source_checkpoint']} seed index {m['seed_index']} "
+              f"(train seed {m['train_seed']}). {m['note']}")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -1,0 +1,271 @@
+"""Brax's PPO on the standing task: ``python -m mjx_posture.ppo`` (optional extra ``brax``).
+
+    python -m mjx_posture.ppo [--config default] [--set ppo.num_timesteps=20000000 ...]
+                              [--seed 0] [--out runs/ppo] [--resume]
+
+A peer learner for our DDPG: ``brax.training.agents.ppo.train`` on
+:class:`mjx_posture.learn.brax_env.BraxPostureEnv`, with the paper's reward and observation.
+The config (YAML; ``configs/ppo/default.yaml`` is the GPU recipe) has three sections: ``env``
+(:func:`mjx_posture.sim.env.make_env` overrides), ``network`` (arguments of Brax's
+``make_ppo_networks``) and ``ppo`` (arguments of ``ppo.train``); an unknown key is an
+error naming the allowed ones.
+
+Outputs in ``--out``: ``ppo.json`` (the resolved config and seed), ``progress.csv``
+(Brax's evaluation at each of ``num_evals`` points: return, standing seconds, falls and
+broken episodes per episode) and ``ppo_params.pkl`` (normaliser, policy and value
+parameters, rewritten atomically at each evaluation). ``--resume`` restarts from the
+saved parameters for the steps that remain (Brax restores parameters, not its optimiser
+state). ``python -m mjx_posture.evaluate --run OUT`` runs the paper's protocols on the
+deterministic policy.
+"""
+
+from __future__ import annotations
+
+import argparse
+import contextlib
+import inspect
+import json
+import os
+import pickle
+import sys
+import time
+from pathlib import Path
+
+import yaml
+
+from mjx_posture.csvlog import CsvLog
+
+SECTIONS = ("env", "network", "ppo")
+CSV_FIELDS = ("env_steps", "wall_s", "episode_reward", "episode_standing_s", "episode_fell",
+              "episode_broken", "episode_length", "sps")
+PARAMS = "ppo_params.pkl"
+
+
+@contextlib.contextmanager
+def _brax_on_new_jax():
+    """Brax 0.14 calls ``jax.device_put_replicated``, which JAX 0.10 removed
+    (google/brax#671, open). While Brax trains, provide JAX's documented drop-in
+    replacement (a leading device axis, sharded over a mesh of the devices); nothing is
+    changed where JAX still has the function."""
+    import jax
+
+    try:
+        jax.device_put_replicated
+        yield
+        return
+    except AttributeError:
+        pass
+
+    def device_put_replicated(x, devices):
+        import jax.numpy as jnp
+        import numpy as np
+        from jax.sharding import Mesh, NamedSharding, PartitionSpec
+
+        sharding = NamedSharding(Mesh(np.array(devices), ("x",)), PartitionSpec("x"))
+        return jax.tree_util.tree_map(
+            lambda y: jax.device_put(jnp.stack([y] * len(devices)), sharding), x)
+
+    jax.device_put_replicated = device_put_replicated
+    try:
+        yield
+    finally:
+        del jax.device_put_replicated
+
+
+def _brax():
+    try:
+        from brax.training.agents.ppo import networks as ppo_networks
+        from brax.training.agents.ppo import train as ppo_train
+    except ImportError as e:
+        raise SystemExit("mjx_posture.learn.ppo needs Brax: pip install 'mjx_posture[brax]'") from e
+    return ppo_train, ppo_networks
+
+
+def config_path(path) -> Path:
+    """``path`` if it is a file, else the shipped PPO config of that name
+    (``configs/ppo/NAME.yaml``)."""
+    from mjx_posture.config import BUILTIN_CONFIGS
+
+    if Path(path).is_file():
+        return Path(path)
+    shipped = BUILTIN_CONFIGS / "ppo" / (Path(path).stem + ".yaml")
+    if shipped.is_file():
+        return shipped
+    names = sorted(p.stem for p in (BUILTIN_CONFIGS / "ppo").glob("*.yaml"))
+    raise SystemExit(f"--config {str(path)!r}: no such file; built-in PPO configs: {', '.join(names)}")
+
+
+def load_config(path, overrides=()) -> dict:
+    """The config as a dict of the three sections, with ``--set`` overrides applied and
+    every key checked against the function it is passed to."""
+    cfg = yaml.safe_load(config_path(path).read_text()) or {}
+    bad = sorted(set(cfg) - set(SECTIONS))
+    if bad:
+        raise SystemExit(f"{path}: unknown section(s) {bad}; allowed: {', '.join(SECTIONS)}")
+    cfg = {s: dict(cfg.get(s) or {}) for s in SECTIONS}
+    for item in overrides:
+        key, sep, value = item.partition("=")
+        section, dot, name = key.partition(".")
+        if not sep or not dot or section not in SECTIONS:
+            raise SystemExit(f"--set {item!r}: expected SECTION.KEY=VALUE, SECTION one of {', '.join(SECTIONS)}")
+        cfg[section][name] = yaml.safe_load(value)
+    ppo_train, ppo_networks = _brax()
+    from mjx_posture.config import EnvConfig
+
+    allowed = dict(env=set(EnvConfig.__dataclass_fields__),
+                   network=set(inspect.signature(ppo_networks.make_ppo_networks).parameters)
+                   - {"observation_size", "action_size", "preprocess_observations_fn"},
+                   ppo=set(inspect.signature(ppo_train.train).parameters)
+                   - {"environment", "network_factory", "progress_fn", "policy_params_fn",
+                      "seed", "restore_params", "eval_env"})
+    for s in SECTIONS:
+        bad = sorted(set(cfg[s]) - allowed[s])
+        if bad:
+            raise SystemExit(f"config section {s!r}: unknown key(s) {bad}; allowed: {', '.join(sorted(allowed[s]))}")
+    for k in ("num_timesteps", "num_envs", "batch_size", "episode_length", "num_evals"):
+        if k in cfg["ppo"]:
+            cfg["ppo"][k] = int(cfg["ppo"][k])
+    return cfg
+
+
+def network_factory(network: dict):
+    """Brax's ``network_factory`` with the config's ``network`` arguments."""
+    import functools
+
+    _, ppo_networks = _brax()
+    kw = dict(network)
+    for k in ("policy_hidden_layer_sizes", "value_hidden_layer_sizes"):
+        if k in kw:
+            kw[k] = tuple(kw[k])
+    return functools.partial(ppo_networks.make_ppo_networks, **kw)
+
+
+def make_networks(cfg: dict):
+    """The PPO networks of a resolved config, as ``ppo.train`` built them."""
+    from brax.training import types
+    from brax.training.acme import running_statistics
+
+    from mjx_posture.sim.env import ACTION_SIZE
+    from mjx_posture.sim.observation import OBS_SIZE
+
+    pre = (running_statistics.normalize if cfg["ppo"].get("normalize_observations", False)
+           else types.identity_observation_preprocessor)
+    return network_factory(cfg["network"])(OBS_SIZE, ACTION_SIZE, preprocess_observations_fn=pre)
+
+
+class BraxPolicy:
+    """A trained PPO policy behind the agents' interface ``policy(params, norm, obs)``
+    (deterministic: the mode of the tanh-normal), so :class:`Evaluator` runs it. Its
+    params are Brax's (normaliser, policy) pair; ``norm`` is ignored."""
+
+    def __init__(self, cfg: dict):
+        _, ppo_networks = _brax()
+        self.make_policy = ppo_networks.make_inference_fn(make_networks(cfg))
+
+    def policy(self, params, norm, obs, details: bool = False):
+        import jax
+
+        from mjx_posture.learn.brax_env import excitation
+
+        a, _ = self.make_policy(params, deterministic=True)(obs, jax.random.PRNGKey(0))
+        u = excitation(a)
+        return (u, {}) if details else u
+
+
+def env_config(cfg: dict):
+    """The :class:`EnvConfig` a PPO config trains on (its ``env`` overrides applied)."""
+    from mjx_posture import config as cfgmod
+
+    return cfgmod.replace(cfgmod.EnvConfig(), **cfg["env"])
+
+
+def load_policy(run: Path):
+    """(BraxPolicy, (normaliser, policy) params, ppo.json's content) of a PPO run."""
+    meta = json.loads((Path(run) / "ppo.json").read_text())
+    with (Path(run) / PARAMS).open("rb") as f:
+        saved = pickle.load(f)
+    return BraxPolicy(meta["config"]), tuple(saved["params"][:2]), meta
+
+
+def _save_params(out: Path, params, step: int):
+    import jax
+    import numpy as np
+
+    tmp = out / f".{PARAMS}.tmp"
+    with tmp.open("wb") as f:
+        pickle.dump(dict(params=jax.tree_util.tree_map(np.asarray, params), env_steps=step), f)
+    os.replace(tmp, out / PARAMS)
+
+
+def parse_args(argv=None):
+    ap = argparse.ArgumentParser(prog="python -m mjx_posture.ppo", description=__doc__,
+                                 formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--config", default="default",
+                    help="a YAML file, or a built-in PPO config's name (configs/ppo/; default: default)")
+    ap.add_argument("--set", action="append", default=[], metavar="SECTION.KEY=VALUE")
+    ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--out", type=Path, default=Path("runs/ppo"))
+    ap.add_argument("--resume", action="store_true", help=f"continue from {PARAMS}")
+    return ap.parse_args(argv)
+
+
+def main(argv=None):
+    args = parse_args(argv)
+    cfg = load_config(args.config, args.set)
+    ppo_train, _ = _brax()
+    from mjx_posture.learn.brax_env import BraxPostureEnv
+    from mjx_posture.config import ConfigError
+
+    out = args.out
+    out.mkdir(parents=True, exist_ok=True)
+    total = int(cfg["ppo"].get("num_timesteps", 0))
+    restore, done_steps = None, 0
+    if args.resume:
+        if not (out / PARAMS).is_file():
+            raise SystemExit(f"--resume: no {PARAMS} in {out}")
+        with (out / PARAMS).open("rb") as f:
+            saved = pickle.load(f)
+        restore, done_steps = saved["params"], int(saved["env_steps"])
+        if done_steps >= total:
+            print(f"{out}: already trained {done_steps} of {total} steps", file=sys.stderr)
+            return 0
+    elif (out / PARAMS).is_file():
+        raise SystemExit(f"{out} already holds a PPO run; use --resume or another --out")
+    try:
+        env = BraxPostureEnv(**cfg["env"])
+    except (ConfigError, TypeError, ValueError) as e:
+        raise SystemExit(f"config section 'env': {e}") from None
+    (out / "ppo.json").write_text(json.dumps(dict(config=cfg, seed=args.seed), indent=1))
+    log = CsvLog(out / "progress.csv", CSV_FIELDS).start(resume=args.resume)
+    t0 = time.perf_counter()
+
+    def progress(step, metrics):
+        row = dict(env_steps=done_steps + int(step), wall_s=round(time.perf_counter() - t0, 2),
+                   episode_reward=float(metrics.get("eval/episode_reward", float("nan"))),
+                   episode_standing_s=float(metrics.get("eval/episode_standing_s", float("nan"))),
+                   episode_fell=float(metrics.get("eval/episode_fell", float("nan"))),
+                   episode_broken=float(metrics.get("eval/episode_broken", float("nan"))),
+                   episode_length=float(metrics.get("eval/avg_episode_length", float("nan"))),
+                   sps=float(metrics.get("training/sps", float("nan"))))
+        log.append([row])
+        print(f"ppo: {row['env_steps']} env steps, standing {row['episode_standing_s']:.2f} s/episode, "
+              f"broken {row['episode_broken']:.3f}/episode, {row['wall_s']:.0f} s", file=sys.stderr, flush=True)
+        if row["episode_broken"] > 0:
+            print("WARNING: evaluation episodes ended in broken states (counted in progress.csv)",
+                  file=sys.stderr)
+
+    def keep(step, make_policy, params):
+        _save_params(out, params, done_steps + int(step))
+
+    kw = dict(cfg["ppo"])
+    kw["num_timesteps"] = total - done_steps
+    with _brax_on_new_jax():
+        _, params, _ = ppo_train.train(
+            environment=env, network_factory=network_factory(cfg["network"]), progress_fn=progress,
+            policy_params_fn=keep, seed=args.seed, restore_params=restore, **kw)
+    _save_params(out, params, done_steps + kw["num_timesteps"])
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
