@@ -156,7 +156,9 @@ def main(argv=None):
               f"{cfg.num_envs} envs on {trainer.num_devices} "
               f"{jax.devices()[0].platform} device(s)", file=sys.stderr)
     trainer.run(resume=args.resume, checkpoint_every=args.checkpoint_every, budget_s=args.budget_s)
-    print(f"done: {out} (checkpoints: {', '.join(__import__('mjx_posture.learn.checkpoint', fromlist=['x']).available(out))})")
+    from mjx_posture.learn.checkpoint import available
+
+    print(f"done: {out} (checkpoints: {', '.join(available(out))})")
     return 0
 
 

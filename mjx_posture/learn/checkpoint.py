@@ -65,6 +65,12 @@ def load(run_dir: Path, name: str, target=None):
     return out["state"], out["meta"]
 
 
+def policy_tree(actor, norm) -> dict:
+    """What a policy checkpoint stores (host arrays): ``actor/...`` and
+    ``normalizer/{mean,var,count}``, each with the leading seed axis."""
+    return jax.device_get(dict(actor=actor, normalizer=dict(mean=norm.mean, var=norm.var, count=norm.count)))
+
+
 def load_policy(run_dir: Path, name: str = "best_median10"):
     """Load a policy checkpoint: (agent, actor params [seeds, ...], normaliser, config, meta).
 

@@ -159,9 +159,7 @@ def main(argv=None):
               f"{row['broken_states']} broken states; fit on {row['states']} states, loss "
               f"{row['fit_loss']:.2e}, {row['wall_s']:.0f} s", file=sys.stderr, flush=True)
         # Every round's actor is kept (atomically), so a killed run leaves its last one.
-        ck.save(out, CHECKPOINT, dict(actor=seed_axis(actor),
-                                      normalizer=dict(mean=seed_axis(norm.mean), var=seed_axis(norm.var),
-                                                      count=seed_axis(norm.count))),
+        ck.save(out, CHECKPOINT, ck.policy_tree(seed_axis(actor), seed_axis(norm)),
                 dict(teacher=str(args.teacher), rounds=r + 1, fit_loss=float(loss)), step=r + 1)
     return 0
 

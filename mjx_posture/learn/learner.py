@@ -54,12 +54,12 @@ def build(cfg, env=None, mesh=None) -> Learner:
     from mjx_posture.learn import diagnostics, replay, schedule
     from mjx_posture import sweep as sw
     from mjx_posture.learn.ddpg import DDPG
-    from mjx_posture.sim.env import make_env
+    from mjx_posture.sim.env import OBS_GROUPS, make_env
     from mjx_posture.learn.learner_state import Best, LearnerState, Policy
 
     if env is None:
         env = make_env(cfg.env, auto_reset=True)
-        obs_groups = __import__("mjx_posture.sim.env", fromlist=["OBS_GROUPS"]).OBS_GROUPS
+        obs_groups = OBS_GROUPS
     else:
         obs_groups = env.obs_groups
     agent = DDPG(cfg.ddpg, cfg.network, obs_groups, env.observation_size, env.action_size,

@@ -18,12 +18,6 @@ class TrainerCheckpoints:
     ``cfg``, ``out``, ``num_agents``, ``chunk_index``, ``saved_best``, ``stage_end_trees``
     and :meth:`~mjx_posture.learn.trainer.Trainer.place`."""
 
-    def _policy_tree(self, policy):
-        import jax
-
-        return jax.device_get(dict(actor=policy.actor, normalizer=dict(
-            mean=policy.norm.mean, var=policy.norm.var, count=policy.norm.count)))
-
     def _meta(self, **kw):
         from mjx_posture import config as cfgmod
 
@@ -37,7 +31,7 @@ class TrainerCheckpoints:
         from mjx_posture.learn import checkpoint as ck
         from mjx_posture.learn import learner_state as ls
 
-        host = dict(chunk_index=self.chunk_index, saved_best={k: v for k, v in self.saved_best.items()})
+        host = dict(chunk_index=self.chunk_index, saved_best=dict(self.saved_best))
         ck.save(self.out, "latest", ls.to_named(carry), self._meta(host=host, layout=ls.LAYOUT),
                 step=self.chunk_index)
 
@@ -84,7 +78,7 @@ class TrainerCheckpoints:
             prev = self.saved_best.get(ck_name)
             if prev == episodes or all(np.isneginf(values)):
                 continue
-            ck.save(self.out, ck_name, self._policy_tree(best[n]),
+            ck.save(self.out, ck_name, ck.policy_tree(best[n].actor, best[n].norm),
                     self._meta(rule=n, stage=self.cfg.stages[st].name, value=values,
                                episode=episodes),
                     step=self.chunk_index)
@@ -99,7 +93,7 @@ class TrainerCheckpoints:
 
         stage_i = int(np.asarray(stats["stage"])[seed])
         name = f"stage_{self.cfg.stages[stage_i].name}_end"
-        tree = self._policy_tree(policy)
+        tree = ck.policy_tree(policy.actor, policy.norm)
         old = self.stage_end_trees.get(name)
         S = self.num_agents
         merged, meta = old if old is not None else (tree, dict(seed_done=[False] * S, env_steps=[0] * S))
@@ -140,10 +134,8 @@ class TrainerCheckpoints:
             raise ck.CheckpointError(
                 f"init_from {name!r}: it holds {rows} agents; this run has {S} ({n_seeds} seed(s) "
                 f"per variant): give it 1, {n_seeds} or {S}")
-        take = lambda x: np.asarray(x)[pick]  # noqa: E731
-        n = tree["normalizer"]
-        return jax.device_put(Policy(jax.tree_util.tree_map(take, tree["actor"]),
-                                     Normalizer(take(n["mean"]), take(n["var"]), take(n["count"]))))
+        policy = Policy(tree["actor"], Normalizer(**tree["normalizer"]))
+        return jax.device_put(jax.tree_util.tree_map(lambda x: np.asarray(x)[pick], policy))
 
     def stage_sources(self) -> dict:
         """``{str(stage): Policy}`` of the later stages that start from another run's
