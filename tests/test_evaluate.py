@@ -14,7 +14,8 @@ from mjx_posture.learn import checkpoint as ck
 from mjx_posture.eval import export
 from mjx_posture.sim.env import Scenario, make_env
 from mjx_posture.eval.trials import (PAPER_TEST_SEEDS, Evaluator, TrialSet, build_trials,
-                                markdown, record_episode, summarise, trial_key)
+                                markdown, mean_ci95, over_seeds, record_episode, summarise,
+                                trial_key)
 from mjx_posture.sim.model_facts import COORDINATES
 
 
@@ -143,6 +144,32 @@ def test_broken_simulation_is_never_standing_time(policy, const_evaluator):
     md = markdown({"nan": dict(protocols={"drop": summary}, meta=dict(
         run="r", checkpoint="c", train_seed=0, n_tests=len(tests), wall_s=0.0, device="cpu"))}, 5.0)
     assert "broken" in md and f" / {cond['n']} |" in md
+
+
+def test_training_seeds_are_summarised_with_a_confidence_interval():
+    """A run's seeds (and each sweep variant's seeds) pooled per protocol: the mean of the
+    seeds' means with Student's t interval, the median of their medians, broken summed."""
+    tests = build_trials(["drop"], 1, (12190,))
+    n = len(tests)
+
+    def agent(times, s, variant="", broken=0):
+        b = np.zeros(n, int)
+        b[:broken] = 1
+        meta = dict(run="r", checkpoint="latest", train_seed=7, seed_index=s, n_seeds=6,
+                    agent=f"{variant}, seed {s}" if variant else "", n_tests=n, wall_s=0.0, device="cpu")
+        return dict(protocols=summarise(tests, np.full(n, times), b), meta=meta)
+
+    results = {f"r#{s}": agent(t, s) for s, t in enumerate([10.0, 20.0, 30.0])}
+    results.update({f"r#{s + 3}": agent(5.0, s, "ddpg.anchor_weight=3", broken=int(s == 1)) for s in range(3)})
+    plain, swept = over_seeds(results)
+    p = plain["protocols"]["drop"]
+    assert plain["variant"] == "" and p["seeds"] == 3 and p["seed_means"] == [10.0, 20.0, 30.0]
+    assert p["mean"] == pytest.approx(20.0) and p["ci95"] == pytest.approx(4.303 * 10.0 / np.sqrt(3))
+    assert p["median_of_medians"] == 20.0 and p["tests"] == 3 * n and p["broken"] == 0
+    q = swept["protocols"]["drop"]
+    assert swept["variant"] == "ddpg.anchor_weight=3" and q["broken"] == 1 and q["ci95"] == 0.0
+    assert "Over training seeds" in markdown(results, 5.0) and "20.00 +- 24.84" in markdown(results, 5.0)
+    assert np.isnan(mean_ci95([1.0])[1])
 
 
 def test_mot_file_is_a_valid_opensim_motion(episode, tmp_path):

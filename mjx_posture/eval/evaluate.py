@@ -50,7 +50,7 @@ import numpy as np
 # its names stay importable from here too (mjx_posture.eval.evaluate.Evaluator, ...).
 from mjx_posture.eval.trials import (  # noqa: F401  (INCLINE_MEANS, NOISE_SIGMAS, TrialSet, trial_key: re-exported)
     INCLINE_MEANS, NOISE_SIGMAS, PAPER_TEST_SEEDS, PROTOCOLS, Evaluator, TrialSet,
-    broken_counts, build_trials, default_block, markdown, record_episode, summarise,
+    broken_counts, build_trials, default_block, markdown, over_seeds, record_episode, summarise,
     trial_key)
 
 
@@ -261,6 +261,7 @@ def main(argv=None):
         episodes.update(eps)
     (args.out / "results.json").write_text(json.dumps(results, indent=1))
     (args.out / "results.md").write_text(markdown(results, args.horizon))
+    (args.out / "over_seeds.json").write_text(json.dumps(over_seeds(results), indent=1))
     from mjx_posture.eval import export
 
     for label, ep in episodes.items():

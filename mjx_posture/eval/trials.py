@@ -253,6 +253,68 @@ def broken_counts(results: dict) -> tuple[int, int]:
     return nf, im
 
 
+# Student's t at 0.975 for 1..30 degrees of freedom (two-sided 95 %), then the normal's.
+_T975 = (12.706, 4.303, 3.182, 2.776, 2.571, 2.447, 2.365, 2.306, 2.262, 2.228, 2.201, 2.179,
+         2.160, 2.145, 2.131, 2.120, 2.110, 2.101, 2.093, 2.086, 2.080, 2.074, 2.069, 2.064,
+         2.060, 2.056, 2.052, 2.048, 2.045, 2.042)
+
+
+def mean_ci95(v) -> tuple[float, float]:
+    """Mean and the half-width of its 95 % confidence interval (Student's t; NaN below 2)."""
+    v = np.asarray(v, float)
+    if len(v) < 2:
+        return (float(v.mean()) if len(v) else float("nan")), float("nan")
+    t = _T975[len(v) - 2] if len(v) - 1 <= len(_T975) else 1.960
+    return float(v.mean()), float(t * v.std(ddof=1) / np.sqrt(len(v)))
+
+
+def over_seeds(results: dict) -> list[dict]:
+    """The training seeds of each run, checkpoint and sweep variant taken together, per
+    protocol: the seeds' own means and medians, the mean of the means with its 95 %
+    confidence interval over seeds, the median of the medians, and the broken tests. Only
+    groups of two or more seeds; a seed's mean counts the tests that did not break."""
+    groups: dict = {}
+    for label, r in results.items():
+        m = r["meta"]
+        if m.get("n_seeds", 1) < 2:
+            continue
+        variant = ", ".join(p for p in str(m.get("agent", "")).split(", ") if not p.startswith("seed "))
+        groups.setdefault((m["run"], m["checkpoint"], variant), []).append(label)
+    out = []
+    for (run, ckpt, variant), labels in groups.items():
+        if len(labels) < 2:
+            continue
+        protos = {}
+        for proto in results[labels[0]]["protocols"]:
+            ps = [results[a]["protocols"][proto] for a in labels]
+            means, medians = [p["mean"] for p in ps], [p["median"] for p in ps]
+            mean, half = mean_ci95([v for v in means if np.isfinite(v)])
+            protos[proto] = dict(seeds=len(ps), seed_means=means, seed_medians=medians, mean=mean,
+                                 ci95=half, median_of_medians=float(np.nanmedian(medians)),
+                                 tests=sum(p["n"] for p in ps),
+                                 broken=sum(p.get("nonfinite", 0) + p.get("implausible", 0) for p in ps))
+        out.append(dict(run=run, checkpoint=ckpt, variant=variant, agents=labels, protocols=protos))
+    return out
+
+
+def _over_seeds_lines(results: dict) -> list[str]:
+    groups = over_seeds(results)
+    if not groups:
+        return []
+    lines = ["", "## Over training seeds", "",
+             "Each seed's mean standing time, then their mean with its 95 % confidence interval "
+             "(Student's t over seeds) and the median of the seeds' medians.", "",
+             "| run | checkpoint | variant | protocol | seeds | seed means | mean +- 95 % CI | median | tests | broken |",
+             "|---|---|---|---|---:|---|---|---:|---:|---:|"]
+    for g in groups:
+        for proto, p in g["protocols"].items():
+            sm = ", ".join(f"{v:.2f}" for v in p["seed_means"])
+            lines.append(f"| {g['run']} | {g['checkpoint']} | {g['variant'] or '-'} | {proto} | {p['seeds']} | "
+                         f"{sm} | {p['mean']:.2f} +- {p['ci95']:.2f} | {p['median_of_medians']:.2f} | "
+                         f"{p['tests']} | {p['broken']} |")
+    return lines
+
+
 def markdown(results: dict, horizon: float) -> str:
     lines = [f"# Standing duration (s), horizon {horizon:g} s", ""]
     agents = list(results)
@@ -282,4 +344,5 @@ def markdown(results: dict, horizon: float) -> str:
         meta = results[a]["meta"]
         lines.append(f"- **{a}**: run `{meta['run']}`, checkpoint `{meta['checkpoint']}`, training seed "
                      f"{meta['train_seed']}{seed_index(meta)}, {meta['n_tests']} tests, {meta['wall_s']:.1f} s on {meta['device']}")
+    lines += _over_seeds_lines(results)
     return "\n".join(lines) + "\n"
