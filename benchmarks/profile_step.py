@@ -41,25 +41,15 @@ def lapack_spd_solve(a, b):
     return jax.scipy.linalg.cho_solve(jax.scipy.linalg.cho_factor(a), b)
 
 
-def trace_kernels(batch: int, steps: int, substeps: int) -> dict:
-    """Kernel count and busy time of one compiled call of ``steps`` control steps."""
+def device_kernels(fn, *args, top: int = 12) -> dict:
+    """Run ``fn(*args)`` once (already compiled) under the JAX profiler: wall time, and the
+    device's kernels from the Perfetto trace (count, busy time, the ``top`` by time)."""
     import jax
 
-    from mjx_posture import make_env, rollout
-
-    env = make_env(auto_reset=True, substeps=substeps)
-
-    def run(states, key):  # uniform random excitations, nothing recorded
-        return rollout(env, lambda _, obs, k: jax.random.uniform(k, (env.action_size,)), None, key,
-                       batch, steps, keep=lambda t: None, state=states)[0]
-
-    states = jax.jit(jax.vmap(env.reset))(jax.random.split(jax.random.PRNGKey(0), batch))
-    fn = jax.jit(run)
-    jax.block_until_ready(fn(states, jax.random.PRNGKey(1)))
     tmp = tempfile.mkdtemp()
     with jax.profiler.trace(tmp, create_perfetto_trace=True):
         t0 = time.perf_counter()
-        jax.block_until_ready(fn(states, jax.random.PRNGKey(2)))
+        jax.block_until_ready(fn(*args))
         wall = time.perf_counter() - t0
     files = glob.glob(os.path.join(tmp, "**", "perfetto_trace.json.gz"), recursive=True)
     if not files:
@@ -76,14 +66,34 @@ def trace_kernels(batch: int, steps: int, substeps: int) -> dict:
             per[e["name"]][1] += float(e.get("dur", 0.0))
     count = sum(v[0] for v in per.values())
     busy_us = sum(v[1] for v in per.values())
-    top = sorted(per.items(), key=lambda kv: -kv[1][1])[:12]
-    physics_steps = steps * substeps
-    return dict(batch=batch, steps=steps, substeps=substeps, wall_s=wall,
-                device_processes=sorted(names[p] for p in gpu),
-                kernels=count, kernels_per_physics_step=count / physics_steps,
+    best = sorted(per.items(), key=lambda kv: -kv[1][1])[:top]
+    return dict(wall_s=wall, device_processes=sorted(names[p] for p in gpu), kernels=count,
                 busy_s=busy_us * 1e-6, busy_fraction=busy_us * 1e-6 / wall,
                 mean_kernel_us=busy_us / max(count, 1),
-                top=[dict(name=k[:80], count=v[0], total_ms=v[1] * 1e-3) for k, v in top])
+                per_kernel={k: dict(count=v[0], total_ms=v[1] * 1e-3) for k, v in per.items()},
+                top=[dict(name=k[:80], count=v[0], total_ms=v[1] * 1e-3) for k, v in best])
+
+
+def trace_kernels(batch: int, steps: int, substeps: int) -> dict:
+    """Kernel count and busy time of one compiled call of ``steps`` control steps."""
+    import jax
+
+    from mjx_posture import make_env, rollout
+
+    env = make_env(auto_reset=True, substeps=substeps)
+
+    def run(states, key):  # uniform random excitations, nothing recorded
+        return rollout(env, lambda _, obs, k: jax.random.uniform(k, (env.action_size,)), None, key,
+                       batch, steps, keep=lambda t: None, state=states)[0]
+
+    states = jax.jit(jax.vmap(env.reset))(jax.random.split(jax.random.PRNGKey(0), batch))
+    fn = jax.jit(run)
+    jax.block_until_ready(fn(states, jax.random.PRNGKey(1)))
+    out = device_kernels(fn, states, jax.random.PRNGKey(2))
+    out.pop("per_kernel", None)
+    physics_steps = steps * substeps
+    return dict(batch=batch, steps=steps, substeps=substeps, **out,
+                kernels_per_physics_step=out.get("kernels", 0) / physics_steps)
 
 
 def main(argv=None):

@@ -58,6 +58,8 @@ def bench(cfg, repeats: int, devices: int) -> dict:
 
 
 def main(argv=None):
+    import jax
+
     from mjx_posture import config as C
 
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
@@ -81,8 +83,10 @@ def main(argv=None):
         # paper's 1e6 included), raised only if too small for two chunks of rows.
         buf = max(cfg.ddpg.buffer_size, cfg.ddpg.batch_size, n * args.chunk_steps * 2)
         cfg = C.apply_overrides(cfg, [f"ddpg.warmup_steps={n}", f"ddpg.buffer_size={buf}"])
+        jax.config.update("jax_default_matmul_precision", cfg.matmul_precision)  # as train does
         r = bench(cfg, args.repeats, args.devices)
-        r["config"] = str(args.config)
+        r.update(config=str(args.config), matmul_precision=cfg.matmul_precision,
+                 network_precision=cfg.network.precision)
         rows.append(r)
         print(json.dumps(r), flush=True)
     print("| config | devices | envs | batch | updates/step | env steps/s | updates/s | compile s |")

@@ -138,6 +138,10 @@ class NetworkConfig:
     ptanh_state_dependent: bool = True  # k, x0 from linear branches (authors' code) or free
     critic_sizes: tuple = (256, 256, 256)
     normalize_obs: bool = True  # running mean/std of observations (not in the paper)
+    # The networks' matrix products: float32 (exact), tf32 (GPU tensor cores, 10-bit
+    # mantissa inputs) or bfloat16 (inputs cast; parameters, activations and Adam in float32).
+    # The physics keeps the run's matmul_precision whatever this says.
+    precision: Literal["float32", "tf32", "bfloat16"] = "float32"
 
 
 @dataclass(frozen=True)

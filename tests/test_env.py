@@ -162,6 +162,17 @@ def test_deterministic_for_a_key(env, step1):
     np.testing.assert_array_equal(o1, o2)
 
 
+def test_physics_is_traced_at_float32_whatever_the_callers_precision(env):
+    """On a GPU the default matmul precision lets XLA use TF32; the env pins its own, so
+    training (which sets ``matmul_precision``), evaluation and benchmarks step the same
+    physics."""
+    s = env.reset(jax.random.PRNGKey(0))
+    with jax.default_matmul_precision("bfloat16"):
+        jaxpr = str(jax.make_jaxpr(env.step)(s, jnp.zeros(22)))
+    dots = jaxpr.count("dot_general[")
+    assert dots > 0 and jaxpr.count("Precision.HIGHEST, Precision.HIGHEST") == dots
+
+
 def test_auto_reset_keeps_final_obs():
     env = make_env(auto_reset=True, time_limit=0.02, drop_height=0.0)
     s = env.reset(jax.random.PRNGKey(0))

@@ -132,6 +132,28 @@ def test_critic_shape_and_name():
     assert num_params(p) == 191 * 256 + 256 + 2 * (256 * 256 + 256) + 257
 
 
+@pytest.mark.parametrize("precision", ["tf32", "bfloat16"])
+def test_network_precision_keeps_the_parameters_and_approximates_float32(precision):
+    """network.precision changes only how the products are computed: the same parameter
+    tree (float32), float32 outputs and gradients, close to the float32 network's, and
+    every matrix product of the float32 network is traced at HIGHEST whatever the
+    process-wide default (the physics' setting must not decide the network's)."""
+    exact, fast = (ModularActor(OBS_GROUPS, 22, NetworkConfig(precision=p)) for p in ("float32", precision))
+    params = exact.init(jax.random.PRNGKey(0), jnp.zeros(169))["params"]
+    assert jax.tree_util.tree_structure(fast.init(jax.random.PRNGKey(0), jnp.zeros(169))["params"]) \
+        == jax.tree_util.tree_structure(params)
+    obs = jax.random.normal(jax.random.PRNGKey(1), (16, 169))
+    a, a_fast = (m.apply({"params": params}, obs) for m in (exact, fast))
+    assert a_fast.dtype == jnp.float32
+    np.testing.assert_allclose(np.asarray(a_fast), np.asarray(a), atol=0.02)
+    g = jax.grad(lambda p: jnp.sum(fast.apply({"params": p}, obs)))(params)
+    assert all(x.dtype == jnp.float32 for x in jax.tree_util.tree_leaves(g))
+    with jax.default_matmul_precision("bfloat16"):
+        jaxpr = str(jax.make_jaxpr(lambda o: exact.apply({"params": params}, o))(obs))
+    dots = jaxpr.count("dot_general[")
+    assert dots > 0 and jaxpr.count("Precision.HIGHEST, Precision.HIGHEST") == dots
+
+
 # -------------------------------------------------------------------------- replay
 def test_replay_ring_and_sampling():
     buf = replay.init(capacity=10, num_envs=3, obs_size=3, action_size=2)  # 3 rows of 3 envs

@@ -19,6 +19,10 @@ the sub-policies are applied as batched einsums over their stacked parameters (o
 kernel per layer instead of one per module), which gives the same values and gradients.
 
 Critic: [obs, action] -> 256 -> 256 -> 256 -> 1 (ReLU).
+
+Every matrix product goes through :func:`dot_general` at ``network.precision``: exact
+float32 by default, or TF32 / bfloat16 inputs with float32 accumulation, parameters and
+activations (a speed option for large batches on a GPU; see BENCHMARKS.md).
 """
 
 from __future__ import annotations
@@ -31,17 +35,46 @@ import jax.numpy as jnp
 
 from mjx_posture.config import NetworkConfig
 
+_LAX_PRECISION = {"float32": jax.lax.Precision.HIGHEST, "tf32": jax.lax.Precision.HIGH}
+
+
+def dot_general(precision: str = "float32"):
+    """A ``lax.dot_general`` at the network precision: float32 and tf32 set the product's
+    precision explicitly (so the process-wide ``matmul_precision`` the physics runs at does
+    not decide it); bfloat16 casts both operands, and its bfloat16 product back to float32
+    (a GPU accumulates bfloat16 products in float32 either way; CPUs run no bfloat16 dot
+    with a float32 result)."""
+    if precision == "bfloat16":
+        def dg(lhs, rhs, dims, precision=None, preferred_element_type=None):
+            return jax.lax.dot_general(lhs.astype(jnp.bfloat16), rhs.astype(jnp.bfloat16),
+                                       dims).astype(jnp.float32)
+        return dg
+    prec = _LAX_PRECISION[precision]
+
+    def dg(lhs, rhs, dims, precision=None, preferred_element_type=None):
+        return jax.lax.dot_general(lhs, rhs, dims, precision=prec,
+                                   preferred_element_type=preferred_element_type)
+    return dg
+
+
+def einsum(spec: str, x, w, precision: str = "float32"):
+    """``jnp.einsum`` of two operands at the network precision (see :func:`dot_general`)."""
+    if precision == "bfloat16":
+        return jnp.einsum(spec, x.astype(jnp.bfloat16), w.astype(jnp.bfloat16)).astype(jnp.float32)
+    return jnp.einsum(spec, x, w, precision=_LAX_PRECISION[precision])
+
 
 class MLP(nn.Module):
     sizes: Sequence[int]
     activation: str = "tanh"
     final_activation: bool = True
+    precision: str = "float32"
 
     @nn.compact
     def __call__(self, x):
         act = {"tanh": jnp.tanh, "relu": nn.relu}[self.activation]
         for i, size in enumerate(self.sizes):
-            x = nn.Dense(size, name=f"dense_{i}")(x)
+            x = nn.Dense(size, dot_general=dot_general(self.precision), name=f"dense_{i}")(x)
             if i < len(self.sizes) - 1 or self.final_activation:
                 x = act(x)
         return x
@@ -57,8 +90,9 @@ class PTanh(nn.Module):
     @nn.compact
     def __call__(self, z):
         if self.state_dependent:
-            k = nn.sigmoid(nn.Dense(self.features, name="k")(z)) + self.k_min
-            x0 = nn.Dense(self.features, name="x0")(z)
+            exact = dot_general("float32")  # 22 x 22: nothing to gain below float32
+            k = nn.sigmoid(nn.Dense(self.features, dot_general=exact, name="k")(z)) + self.k_min
+            x0 = nn.Dense(self.features, dot_general=exact, name="x0")(z)
         else:
             k = nn.sigmoid(self.param("k_logit", nn.initializers.zeros, (self.features,))) + self.k_min
             x0 = self.param("x0", nn.initializers.zeros, (self.features,))
@@ -74,13 +108,13 @@ class ModularActor(nn.Module):
 
     def setup(self):
         c = self.config
-        self.observers = {g: MLP(tuple(c.observer_sizes), name=f"observer_{g}")
+        self.observers = {g: MLP(tuple(c.observer_sizes), precision=c.precision, name=f"observer_{g}")
                           for g in self.obs_groups}
         self.policies = [MLP((c.policy_hidden, self.action_size), final_activation=False,
-                             name=f"policy_{k}") for k in range(c.num_policies)]
+                             precision=c.precision, name=f"policy_{k}") for k in range(c.num_policies)]
         n_out = c.num_policies * (self.action_size if c.per_muscle_coordination else 1)
         self.coordinator = MLP((c.coordinator_hidden, n_out), final_activation=False,
-                               name="coordinator")
+                               precision=c.precision, name="coordinator")
         self.ptanh = PTanh(self.action_size, c.ptanh_k_min, c.ptanh_state_dependent, name="ptanh")
 
     def features(self, obs):
@@ -98,7 +132,7 @@ class ModularActor(nn.Module):
             w = [p[f"dense_{i}"]["kernel"] for p in params]
             if i == 0:
                 w = [jnp.pad(k, [(0, width - k.shape[0]), (0, 0)]) for k in w]
-            x = jnp.tanh(jnp.einsum("...gi,gij->...gj", x, jnp.stack(w))
+            x = jnp.tanh(einsum("...gi,gij->...gj", x, jnp.stack(w), self.config.precision)
                          + jnp.stack([p[f"dense_{i}"]["bias"] for p in params]))
         return x.reshape(x.shape[:-2] + (-1,))  # (..., G * 64), the groups' order
 
@@ -108,9 +142,10 @@ class ModularActor(nn.Module):
             return jnp.stack([p(h) for p in self.policies], axis=-2)
         params = [p.variables["params"] for p in self.policies]
         stack = lambda layer, leaf: jnp.stack([p[layer][leaf] for p in params])  # noqa: E731
-        x = jnp.tanh(jnp.einsum("...i,kij->...kj", h, stack("dense_0", "kernel"))
+        prec = self.config.precision
+        x = jnp.tanh(einsum("...i,kij->...kj", h, stack("dense_0", "kernel"), prec)
                      + stack("dense_0", "bias"))
-        return jnp.einsum("...ki,kij->...kj", x, stack("dense_1", "kernel")) + stack("dense_1", "bias")
+        return einsum("...ki,kij->...kj", x, stack("dense_1", "kernel"), prec) + stack("dense_1", "bias")
 
     def weights(self, h):
         """Coordinator weights: (..., K) or, per muscle, (..., K, A); they sum to 1 over K."""
@@ -127,7 +162,7 @@ class ModularActor(nn.Module):
         if self.config.per_muscle_coordination:
             z = jnp.sum(w * outs, axis=-2)
         else:
-            z = jnp.einsum("...k,...ka->...a", w, outs)
+            z = einsum("...k,...ka->...a", w, outs)
         action = self.ptanh(z)
         if return_details:
             return action, dict(weights=w, policy_outputs=outs, mixed=z)
@@ -143,7 +178,7 @@ class Critic(nn.Module):
     def __call__(self, obs, action):
         x = jnp.concatenate([obs, action], axis=-1)
         q = MLP(tuple(self.config.critic_sizes) + (1,), activation="relu",
-                final_activation=False, name="critic")(x)
+                final_activation=False, precision=self.config.precision, name="critic")(x)
         return q[..., 0]
 
 

@@ -32,10 +32,16 @@ Termination (``done = 1``, ``info["terminated"] = 1``):
   reports such tests separately and the trainer refuses their transitions.
 
 Truncation: the time limit.
+
+Precision: ``reset`` and ``step`` trace every matrix product at float32 (``highest``),
+whatever the caller's ``jax_default_matmul_precision``: on a GPU the default lets XLA use
+TF32 (10-bit mantissa inputs), and the physics a policy trains on, is evaluated on and is
+benchmarked on must be the same physics.
 """
 
 from __future__ import annotations
 
+import functools
 
 import jax
 import jax.numpy as jnp
@@ -88,6 +94,15 @@ class EnvState:
     info: dict = struct.field(default_factory=dict)
 
 
+def _exact(fn):
+    """``fn`` traced at float32 matrix-product precision (the module docstring's why)."""
+    @functools.wraps(fn)
+    def wrapped(*args, **kwargs):
+        with jax.default_matmul_precision("highest"):
+            return fn(*args, **kwargs)
+    return wrapped
+
+
 class PostureEnv:
     """Batched-friendly standing environment; see the module docstring."""
 
@@ -109,9 +124,9 @@ class PostureEnv:
         # Jitted entry points: results are always committed device arrays, so a state
         # from ``reset`` and one from ``step`` hit the same compiled ``step``. Inside an
         # outer jit/vmap these inline.
-        self.reset = jax.jit(self._reset)
-        self.reset_with = jax.jit(self._reset_with)
-        self.step = jax.jit(self._step)
+        self.reset = jax.jit(_exact(self._reset))
+        self.reset_with = jax.jit(_exact(self._reset_with))
+        self.step = jax.jit(_exact(self._step))
 
     # ----------------------------------------------------------------- observation
     def observe(self, d: mjx.Data, qacc, activation):

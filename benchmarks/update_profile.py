@@ -1,0 +1,164 @@
+"""Where a DDPG gradient update's time goes (issue 10, item 6: updates/s at batch 4096).
+
+Times ``DDPG.update`` alone (the paper's modular actor and critic, no env, no replay):
+``--updates`` updates scanned in one compiled call on one fixed random batch, median of
+``--repeats`` calls, compile excluded.
+
+1. ``--batch`` several sizes: fits ``t(B) = a + b B`` per update, ``a`` the cost that does
+   not grow with the batch (kernel launches, optimizer and target updates of every leaf),
+   ``b`` the work per sample (mostly matrix products).
+2. ``--variant`` times candidate remedies at the first batch size, same card, same call:
+
+   - ``base``: the config as given (``network.precision`` float32 by default), the
+     process-wide ``matmul_precision`` set as ``mjx_posture.train`` sets it;
+   - ``tf32``, ``bfloat16``: ``network.precision`` set to it (what the per-sample part
+     costs at each precision);
+   - ``flat_opt``: both optimizers on the raveled parameter vector (``optax.flatten``):
+     one Adam kernel instead of one per leaf; freezing masks are not applied to its
+     state, so it is a timing probe only, not a training option.
+3. ``--trace`` records one call of ``base`` at the first batch size with the JAX profiler
+   and reports kernels per update, split into matrix products and the rest.
+
+  python benchmarks/update_profile.py --batch 4096 1024 16384 --variant tf32 bfloat16 flat_opt --trace
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import statistics
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from env_throughput import machine_info  # noqa: E402
+
+PRECISION = ("tf32", "bfloat16")
+GEMM = ("gemm", "cutlass", "cublas", "xmma", "sm90", "sm80", "triton_gemm", "dot")
+
+
+def make_update(cfg, batch_size: int, updates: int, variant: str, anchored: bool):
+    """(compiled fn, ts, batch, compile s): ``fn(ts, batch)`` runs ``updates`` DDPG updates."""
+    import jax
+    import jax.numpy as jnp
+    import optax
+
+    from mjx_posture import config as C
+    from mjx_posture.learn import schedule
+    from mjx_posture.learn.ddpg import DDPG
+    from mjx_posture.learn.replay import Transition
+    from mjx_posture.sim.env import OBS_GROUPS, make_env
+
+    if variant in PRECISION:
+        cfg = C.apply_overrides(cfg, [f"network.precision={variant}"])
+    env = make_env(cfg.env)
+    agent = DDPG(cfg.ddpg, cfg.network, OBS_GROUPS, env.observation_size, env.action_size,
+                 anchored=anchored)
+    if variant == "flat_opt":
+        agent.actor_tx = optax.flatten(agent.actor_tx)
+        agent.critic_tx = optax.flatten(agent.critic_tx)
+    ts = agent.init(jax.random.PRNGKey(0))
+    k = jax.random.split(jax.random.PRNGKey(1), 4)
+    obs = jax.random.normal(k[0], (batch_size, env.observation_size))
+    batch = Transition(obs, jax.random.uniform(k[1], (batch_size, env.action_size)),
+                       jax.random.normal(k[2], (batch_size,)),
+                       obs + 0.01 * jax.random.normal(k[3], obs.shape),
+                       jnp.zeros((batch_size,)), jnp.ones((batch_size,)))
+    spec = schedule.StageSpec.from_config(cfg.stages[0])
+
+    def run(ts, batch):
+        def one(ts, i):
+            active = schedule.active_policy(spec, i, cfg.network.num_policies)
+            return agent.update(ts, batch, spec, active)[0], None
+
+        return jax.lax.scan(one, ts, jnp.arange(updates))[0]
+
+    t0 = time.perf_counter()
+    fn = jax.jit(run).lower(ts, batch).compile()
+    return fn, ts, batch, time.perf_counter() - t0
+
+
+def time_update(cfg, batch_size, updates, repeats, variant, anchored) -> dict:
+    import jax
+
+    fn, ts, batch, compile_s = make_update(cfg, batch_size, updates, variant, anchored)
+    jax.block_until_ready(fn(ts, batch))
+    times = []
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        jax.block_until_ready(fn(ts, batch))
+        times.append(time.perf_counter() - t0)
+    t = statistics.median(times)
+    return dict(variant=variant, batch_size=batch_size, anchored=anchored, updates=updates,
+                compile_s=compile_s, seconds=t, ms_per_update=1e3 * t / updates,
+                updates_per_s=updates / t)
+
+
+def trace_update(cfg, batch_size, updates, anchored) -> dict:
+    from profile_step import device_kernels
+
+    fn, ts, batch, _ = make_update(cfg, batch_size, updates, "base", anchored)
+    fn(ts, batch)
+    out = device_kernels(fn, ts, batch, top=15)
+    per = out.pop("per_kernel", {})
+    gemm = {k: v for k, v in per.items() if any(g in k.lower() for g in GEMM)}
+    split = dict(matmul_kernels_per_update=sum(v["count"] for v in gemm.values()) / updates,
+                 matmul_ms_per_update=sum(v["total_ms"] for v in gemm.values()) / updates,
+                 other_kernels_per_update=sum(v["count"] for k, v in per.items() if k not in gemm) / updates,
+                 other_ms_per_update=sum(v["total_ms"] for k, v in per.items() if k not in gemm) / updates)
+    return dict(batch_size=batch_size, updates=updates, **out, **split,
+                kernels_per_update=out.get("kernels", 0) / updates,
+                wall_ms_per_update=1e3 * out.get("wall_s", 0.0) / updates)
+
+
+def main(argv=None):
+    from mjx_posture import config as C
+
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--config", type=Path, default=Path("configs/iterative.yaml"))
+    ap.add_argument("--set", dest="overrides", action="append", default=[])
+    ap.add_argument("--batch", type=int, nargs="+", default=[4096, 1024, 16384])
+    ap.add_argument("--updates", type=int, default=50)
+    ap.add_argument("--repeats", type=int, default=3)
+    ap.add_argument("--variant", nargs="+", default=["base"],
+                    choices=["base", *PRECISION, "flat_opt"])
+    ap.add_argument("--anchored", action="store_true",
+                    help="also run the anchor actor (ddpg.anchor_weight > 0 configs)")
+    ap.add_argument("--trace", action="store_true")
+    ap.add_argument("--out", type=Path)
+    args = ap.parse_args(argv)
+    cfg = C.load(args.config, args.overrides)
+    import jax
+
+    jax.config.update("jax_default_matmul_precision", cfg.matmul_precision)  # as train does
+    info = machine_info()
+    print(json.dumps(info))
+    rows = []
+    for b in args.batch:
+        rows.append(time_update(cfg, b, args.updates, args.repeats, "base", args.anchored))
+        print(json.dumps(rows[-1]), flush=True)
+    fit = None
+    if len(args.batch) >= 2:
+        per_sample, fixed = np.polyfit([r["batch_size"] for r in rows],
+                                       [r["ms_per_update"] for r in rows], 1)
+        fit = dict(fixed_ms_per_update=fixed, us_per_sample=1e3 * per_sample)
+        print(json.dumps(dict(fit=fit)))
+    for v in args.variant:
+        if v != "base":
+            rows.append(time_update(cfg, args.batch[0], args.updates, args.repeats, v, args.anchored))
+            print(json.dumps(rows[-1]), flush=True)
+    trace = trace_update(cfg, args.batch[0], 10, args.anchored) if args.trace else None
+    if trace:
+        print(json.dumps(dict(trace=trace), indent=1))
+    if args.out:
+        args.out.parent.mkdir(parents=True, exist_ok=True)
+        args.out.write_text(json.dumps(dict(machine=info, config=str(args.config),
+                                            overrides=args.overrides, rows=rows, fit=fit,
+                                            trace=trace), indent=1))
+
+
+if __name__ == "__main__":
+    main()
