@@ -140,7 +140,7 @@ class NetworkConfig:
     normalize_obs: bool = True  # running mean/std of observations (not in the paper)
     # The networks' matrix products: float32 (exact), tf32 (GPU tensor cores, 10-bit
     # mantissa inputs) or bfloat16 (inputs cast; parameters, activations and Adam in float32).
-    # The physics keeps the run's matmul_precision whatever this says.
+    # The physics stays float32 whatever this says (the env pins its own precision).
     precision: Literal["float32", "tf32", "bfloat16"] = "float32"
 
 

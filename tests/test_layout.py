@@ -10,7 +10,8 @@ FORBIDDEN = {
     "learn": ("eval", "modeltools"),
     "eval": ("modeltools",),
 }
-COMMANDS = ("evaluate", "render", "es", "imitation", "ppo", "pretrained", "build_model", "validate", "train")
+COMMANDS = ("evaluate", "render", "es", "imitation", "ppo", "pretrained", "build_model", "validate",
+            "critic_check", "train")
 
 
 def _imports(path):
