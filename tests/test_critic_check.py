@@ -36,3 +36,15 @@ def test_the_true_slope_is_measured_and_compared(scale, uphill):
     assert r["random_direction_corr"] == pytest.approx(scale, abs=1e-3)
     assert r["random_sign_agreement"] == uphill
 
+
+
+def test_a_held_perturbation_moves_the_return_by_the_held_steps():
+    """Held for K steps, the still point moves K times as far: the true slope over the
+    exact one-step critic's is sum_t gamma^t min(t + 1, K) / sum_t gamma^t."""
+    env = PointReach(horizon=100, auto_reset=False)
+    r = check_agent(env, HoldStill(), None, {"scale": jnp.float32(1.0)}, None, jax.random.PRNGKey(3),
+                    n_states=8, n_dirs=4, eps=0.05, horizon=H, max_start=5, gamma=GAMMA, hold=2)
+    g = GAMMA ** jnp.arange(H)
+    assert r["hold"] == 2
+    assert r["slope_ratio_median"] == pytest.approx(float(jnp.sum(g * jnp.minimum(jnp.arange(H) + 1, 2)) / jnp.sum(g)),
+                                                    rel=1e-3)

@@ -55,14 +55,16 @@ def sample_states(env, agent, actor, norm, key, n: int, max_steps: int):
     return states, alive
 
 
-def returns_from(env, agent, actor, norm, states, first_action, horizon: int, gamma: float):
-    """Discounted return of ``horizon`` steps: ``first_action``, then the actor; and
-    whether each rollout stayed unbroken (no non-finite or implausible state)."""
+def returns_from(env, agent, actor, norm, states, first_action, horizon: int, gamma: float,
+                 hold: int = 1):
+    """Discounted return of ``horizon`` steps: ``first_action`` held for ``hold`` steps,
+    then the actor; and whether each rollout stayed unbroken (no non-finite or
+    implausible state)."""
     act = jax.vmap(lambda o: agent.policy(actor, norm, o))
 
     def body(c, t):
         s, ret, alive, broken = c
-        a = jnp.where(t == 0, first_action, act(s.obs))
+        a = jnp.where(t < hold, first_action, act(s.obs))
         nxt = jax.vmap(env.step)(s, a)
         ret = ret + jnp.where(alive, gamma ** t * nxt.reward, 0.0)
         bad = (nxt.info["nonfinite"] + nxt.info["implausible"]) > 0
@@ -75,9 +77,12 @@ def returns_from(env, agent, actor, norm, states, first_action, horizon: int, ga
 
 
 def check_agent(env, agent, actor, critic, norm, key, n_states: int = 32, n_dirs: int = 8,
-                eps: float = 0.05, horizon: int = 500, max_start: int = 300, gamma: float = 0.99):
+                eps: float = 0.05, horizon: int = 500, max_start: int = 300, gamma: float = 0.99,
+                hold: int = 1):
     """The slope check of one agent (see the module docstring); a dict of summaries and
-    the raw per-state numbers."""
+    the raw per-state numbers. ``hold`` > 1 holds the perturbed first action for that many
+    steps (how the true slope grows with a longer decision; the critic's slope is still
+    its one-step one, so only the true side is then comparable across holds)."""
     k_s, k_d = jax.random.split(key)
     states, alive = jax.jit(sample_states, static_argnums=(0, 1, 5, 6))(
         env, agent, actor, norm, k_s, n_states, max_start)
@@ -93,8 +98,8 @@ def check_agent(env, agent, actor, critic, norm, key, n_states: int = 32, n_dirs
     flat_states = jax.tree_util.tree_map(lambda x: jnp.concatenate([rep(x), rep(x)]), states)
     first = jnp.concatenate([(a0[:, None] + eps * dirs).reshape(-1, a0.shape[-1]),
                              (a0[:, None] - eps * dirs).reshape(-1, a0.shape[-1])])
-    ret, ok = jax.jit(returns_from, static_argnums=(0, 1, 6, 7))(
-        env, agent, actor, norm, flat_states, first, horizon, gamma)
+    ret, ok = jax.jit(returns_from, static_argnums=(0, 1, 6, 7, 8))(
+        env, agent, actor, norm, flat_states, first, horizon, gamma, hold)
     m = n_states * n_dirs
     true_slope = ((ret[:m] - ret[m:]) / (2 * eps)).reshape(n_states, n_dirs)
     ok = (ok[:m] & ok[m:]).reshape(n_states, n_dirs) & alive[:, None]
@@ -113,7 +118,7 @@ def check_agent(env, agent, actor, critic, norm, key, n_states: int = 32, n_dirs
         steepness_ratio=(float(np.median(np.abs(x)) / np.median(np.abs(y)))
                          if len(x) and np.median(np.abs(y)) > 0 else float("nan")),
         random_sign_agreement=float(np.mean(np.sign(x) == np.sign(y))) if len(x) else float("nan"),
-        eps=eps, horizon=horizon, directions=n_dirs,
+        eps=eps, horizon=horizon, directions=n_dirs, hold=hold,
         raw=dict(critic_slope=cs.tolist(), true_slope=ts.tolist(), ok=ok.tolist()))
 
 
@@ -140,11 +145,13 @@ def main(argv=None):
     ap.add_argument("--eps", type=float, default=0.05, help="perturbation size (L2, excitation units)")
     ap.add_argument("--horizon", type=int, default=500, help="env steps of each return")
     ap.add_argument("--max-start", type=int, default=300, help="states from the first N steps")
+    ap.add_argument("--hold", type=int, default=1, help="steps the perturbed first action is held")
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--out", type=Path, help="JSON with the summaries and raw slopes")
     args = ap.parse_args(argv)
-    if args.directions < 2 or args.states < 2 or args.eps <= 0 or args.horizon < 1:
-        raise SystemExit("error: --directions and --states must be >= 2, --eps > 0, --horizon >= 1")
+    if args.directions < 2 or args.states < 2 or args.eps <= 0 or not 1 <= args.hold <= args.horizon:
+        raise SystemExit("error: --directions and --states must be >= 2, --eps > 0, "
+                         "1 <= --hold <= --horizon")
     from mjx_posture import config as cfgmod
     from mjx_posture.sim.env import make_env
 
@@ -155,7 +162,8 @@ def main(argv=None):
     out = []
     for i, (actor, critic, norm) in enumerate(agents):
         r = check_agent(env, agent, actor, critic, norm, jax.random.PRNGKey(args.seed), args.states,
-                        args.directions, args.eps, args.horizon, args.max_start, cfg.ddpg.gamma)
+                        args.directions, args.eps, args.horizon, args.max_start, cfg.ddpg.gamma,
+                        args.hold)
         r["agent"] = i
         out.append(r)
         print(json.dumps({k: v for k, v in r.items() if k != "raw"}), flush=True)
