@@ -156,7 +156,8 @@ def test_training_seeds_are_summarised_with_a_confidence_interval():
         b = np.zeros(n, int)
         b[:broken] = 1
         meta = dict(run="r", checkpoint="latest", train_seed=7, seed_index=s, n_seeds=6,
-                    agent=f"{variant}, seed {s}" if variant else "", n_tests=n, wall_s=0.0, device="cpu")
+                    agent=f"{variant}, seed {s}" if variant else "", variant=variant, n_tests=n,
+                    wall_s=0.0, device="cpu")
         return dict(protocols=summarise(tests, np.full(n, times), b), meta=meta)
 
     results = {f"r#{s}": agent(t, s) for s, t in enumerate([10.0, 20.0, 30.0])}

@@ -114,6 +114,7 @@ def evaluate_run(run: Path, checkpoint: str, protocols, args, label_prefix: str)
     tests = build_trials(protocols, args.per_condition, tuple(args.seeds))
     n_seeds = jax.tree_util.tree_leaves(actors)[0].shape[0]
     agents = describe_agents(meta, n_seeds)
+    variants = agent_variants(meta, n_seeds)
     values = meta.get("value")  # best_* checkpoints: -inf for a seed that recorded none
     out, episodes = {}, {}
     for s in range(n_seeds):
@@ -137,6 +138,7 @@ def evaluate_run(run: Path, checkpoint: str, protocols, args, label_prefix: str)
                           meta=dict(run=str(run), checkpoint=meta.get("checkpoint", checkpoint),
                                     train_seed=train_seed,
                                     seed_index=s, n_seeds=n_seeds, agent=agents[s],
+                                    variant=variants[s],
                                     n_tests=len(tests), wall_s=wall,
                                     device=jax.devices()[0].device_kind, horizon=args.horizon))
         sc = Scenario.make(drop_height=0.02, time_limit=args.episode_seconds)
@@ -145,17 +147,32 @@ def evaluate_run(run: Path, checkpoint: str, protocols, args, label_prefix: str)
     return out, episodes
 
 
-def describe_agents(meta: dict, n: int) -> list[str]:
-    """What each of a checkpoint's ``n`` agents is: a sweep's values and seed index
-    (:func:`mjx_posture.sweep.describe`), else "" (seeds alone are labelled #i)."""
+def _sweep_config(meta: dict):
+    """The TrainConfig of a checkpoint whose run swept settings, else None."""
     from mjx_posture import config as cfgmod
-    from mjx_posture import sweep as sw
 
     data = meta.get("config")
     if not isinstance(data, dict) or not data.get("sweep"):
-        return [""] * n
-    cfg = cfgmod.from_dict(cfgmod.TrainConfig, {k: v for k, v in data.items() if k not in cfgmod.RETIRED_KEYS})
-    return [sw.describe(cfg, i) for i in range(n)]
+        return None
+    return cfgmod.from_dict(cfgmod.TrainConfig, {k: v for k, v in data.items() if k not in cfgmod.RETIRED_KEYS})
+
+
+def describe_agents(meta: dict, n: int) -> list[str]:
+    """What each of a checkpoint's ``n`` agents is: a sweep's values and seed index
+    (:func:`mjx_posture.sweep.describe`), else "" (seeds alone are labelled #i)."""
+    from mjx_posture import sweep as sw
+
+    cfg = _sweep_config(meta)
+    return [""] * n if cfg is None else [sw.describe(cfg, i) for i in range(n)]
+
+
+def agent_variants(meta: dict, n: int) -> list[str]:
+    """Each agent's sweep values alone (:func:`mjx_posture.sweep.variant_label`), the key
+    that pools its seeds in ``over_seeds``; "" without a sweep."""
+    from mjx_posture import sweep as sw
+
+    cfg = _sweep_config(meta)
+    return [""] * n if cfg is None else [sw.variant_label(cfg, i) for i in range(n)]
 
 
 def is_controller_run(run: Path) -> bool:

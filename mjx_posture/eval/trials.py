@@ -278,8 +278,7 @@ def over_seeds(results: dict) -> list[dict]:
         m = r["meta"]
         if m.get("n_seeds", 1) < 2:
             continue
-        variant = ", ".join(p for p in str(m.get("agent", "")).split(", ") if not p.startswith("seed "))
-        groups.setdefault((m["run"], m["checkpoint"], variant), []).append(label)
+        groups.setdefault((m["run"], m["checkpoint"], m.get("variant", "")), []).append(label)
     out = []
     for (run, ckpt, variant), labels in groups.items():
         if len(labels) < 2:
