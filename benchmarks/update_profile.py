@@ -50,20 +50,18 @@ def make_update(cfg, batch_size: int, updates: int, variant: str, anchored: bool
     from mjx_posture.learn import schedule
     from mjx_posture.learn.ddpg import DDPG
     from mjx_posture.learn.replay import Transition
-    from mjx_posture.sim.env import OBS_GROUPS, make_env
+    from mjx_posture.sim.env import ACTION_SIZE, OBS_GROUPS, OBS_SIZE
 
     if variant in PRECISION:
         cfg = C.apply_overrides(cfg, [f"network.precision={variant}"])
-    env = make_env(cfg.env)
-    agent = DDPG(cfg.ddpg, cfg.network, OBS_GROUPS, env.observation_size, env.action_size,
-                 anchored=anchored)
+    agent = DDPG(cfg.ddpg, cfg.network, OBS_GROUPS, OBS_SIZE, ACTION_SIZE, anchored=anchored)
     if variant == "flat_opt":
         agent.actor_tx = optax.flatten(agent.actor_tx)
         agent.critic_tx = optax.flatten(agent.critic_tx)
     ts = agent.init(jax.random.PRNGKey(0))
     k = jax.random.split(jax.random.PRNGKey(1), 4)
-    obs = jax.random.normal(k[0], (batch_size, env.observation_size))
-    batch = Transition(obs, jax.random.uniform(k[1], (batch_size, env.action_size)),
+    obs = jax.random.normal(k[0], (batch_size, OBS_SIZE))
+    batch = Transition(obs, jax.random.uniform(k[1], (batch_size, ACTION_SIZE)),
                        jax.random.normal(k[2], (batch_size,)),
                        obs + 0.01 * jax.random.normal(k[3], obs.shape),
                        jnp.zeros((batch_size,)), jnp.ones((batch_size,)))

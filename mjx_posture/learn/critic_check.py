@@ -102,14 +102,15 @@ def check_agent(env, agent, actor, critic, norm, key, n_states: int = 32, n_dirs
         env, agent, actor, norm, flat_states, first, horizon, gamma, hold)
     m = n_states * n_dirs
     true_slope = ((ret[:m] - ret[m:]) / (2 * eps)).reshape(n_states, n_dirs)
-    ok = (ok[:m] & ok[m:]).reshape(n_states, n_dirs) & alive[:, None]
-    cs, ts, ok = (np.asarray(x) for x in (critic_slope, true_slope, ok))
+    unbroken = (ok[:m] & ok[m:]).reshape(n_states, n_dirs)
+    cs, ts, unbroken, alive = (np.asarray(x) for x in (critic_slope, true_slope, unbroken, alive))
+    ok = unbroken & alive[:, None]
     along = ok[:, 0]
     rand_ok = ok[:, 1:]
     x, y = cs[:, 1:][rand_ok], ts[:, 1:][rand_ok]
     corr = float(np.corrcoef(x, y)[0, 1]) if len(x) > 2 and x.std() > 0 and y.std() > 0 else float("nan")
     return dict(
-        states=int(alive.sum()), broken_rollouts=int((~ok).sum() - (~np.asarray(alive)).sum() * n_dirs),
+        states=int(alive.sum()), broken_rollouts=int((~unbroken & alive[:, None]).sum()),
         uphill_share=float(np.mean(ts[along, 0] > 0)) if along.any() else float("nan"),
         slope_ratio_median=float(np.median(ts[along, 0] / cs[along, 0])) if along.any() else float("nan"),
         critic_slope_median=float(np.median(cs[along, 0])) if along.any() else float("nan"),
