@@ -189,5 +189,10 @@ def test_sign_conventions(mj, side):
 
 
 def test_committed_mjcf_is_up_to_date():
-    # Regenerates the MJCF, fits included (~10 s on 2 cores).
+    # Regenerates the MJCF, fits included (~10 s on 2 cores). Numbers may differ within
+    # CHECK_TOL (the fit's last digits move with SciPy); anything more is caught.
     assert build_model.main(["--check"]) == 0
+    text = build_model.ASSET.read_text()
+    assert build_model.differences(text, text.replace(' pos="', ' pos="1', 1)) is not None
+    assert build_model.differences(text, text.replace('<site ', '<site  ', 1)) is not None
+    assert build_model.differences(text, text.replace('0.004"', '0.00401"', 1)) is None

@@ -2,7 +2,10 @@
 
 Run ``python -m mjx_posture.build_model`` to regenerate the MJCF, ``--check`` to verify
 that the committed file is what this generator writes (the tests do this), ``--report``
-to print the path-approximation errors.
+to print the path-approximation errors. The check compares the text exactly and every
+number to within :data:`CHECK_TOL`: the fitted path points come out of a SciPy
+least-squares fit, whose last digits move with the SciPy and NumPy versions (by ~1e-5 m
+between SciPy releases), far below what matters for a moment arm.
 
 The generator reads :mod:`mjx_posture.sim.model_facts`: what MuJoCo can express is written
 exactly by :mod:`.mjcf`; the knee and the conditional and moving path points, which it
@@ -12,10 +15,27 @@ cannot, are fitted to OpenSim's kinematics (:mod:`.osim_kinematics`) by :mod:`.f
 from __future__ import annotations
 
 import argparse
+import re
 import sys
 
 from mjx_posture.modeltools.fit import fit_report
 from mjx_posture.modeltools.mjcf import ASSET, write_mjcf
+
+CHECK_TOL = 1e-4  # absolute (m, rad, ...) plus relative: 0.1 mm on a site position
+_NUMBER = re.compile(r"-?\d+(?:\.\d*)?(?:[eE][-+]?\d+)?")
+
+
+def differences(old: str, new: str, tol: float = CHECK_TOL) -> str | None:
+    """None if ``new`` is ``old`` up to numbers within ``tol``; else what differs first."""
+    if _NUMBER.split(old) != _NUMBER.split(new):
+        a, b = old.splitlines(), new.splitlines()
+        i = next((i for i, (x, y) in enumerate(zip(a, b)) if _NUMBER.split(x) != _NUMBER.split(y)),
+                 min(len(a), len(b)))
+        return f"line {i + 1} differs beyond its numbers"
+    for x, y in zip(_NUMBER.findall(old), _NUMBER.findall(new)):
+        if abs(float(x) - float(y)) > tol * (1.0 + abs(float(y))):
+            return f"{x} is now {y} (tolerance {tol:g})"
+    return None
 
 
 def main(argv=None) -> int:
@@ -32,8 +52,9 @@ def main(argv=None) -> int:
                   f"{1e3 * r['arm_err'].mean():6.2f} max {1e3 * r['arm_err'].max():6.2f} mm "
                   f"{r['coords']}")
     if args.check:
-        if not ASSET.exists() or ASSET.read_text() != text:
-            print(f"{ASSET} is out of date: run python -m mjx_posture.build_model", file=sys.stderr)
+        why = differences(ASSET.read_text(), text) if ASSET.exists() else "it does not exist"
+        if why:
+            print(f"{ASSET} is out of date ({why}): run python -m mjx_posture.build_model", file=sys.stderr)
             return 1
         return 0
     ASSET.parent.mkdir(parents=True, exist_ok=True)
