@@ -1,13 +1,14 @@
 #!/usr/bin/env bash
 # GPU: DDPG from a warm start (issue 11, item 2): configs/gpu_warmstart.yaml, the actor
 # starting as the imitation clone of the ES controller, then the paper's drop protocol
-# on the run's last and best-median actors of every seed. Repo root, cp312 wheels in .whl/, OUT set, the
-# imitation run carried in (default runs/bc2).
+# on the run's last and best-median actors of every seed. Repo root, cp312 wheels in .whl/, OUT set.
+# The clone is the shipped one (pretrained:clone_es, runs/bc2:imitation bit for bit) unless
+# CLONE names a run's checkpoint carried in (RUN_DIR:NAME).
 #   [CONFIG=gpu_warmstart_sweep] bash benchmarks/gpu_warmstart.sh RUN_DIR TRAIN_SECONDS [train args, e.g. --seeds 3]
 # latest (with the replay of every seed: GBs) is written only at the end, and stays on
 # the machine: an existing run there is resumed.
 RUN=${1:-runs/ws_gpu}; BUDGET=${2:-300}; shift 2
-CLONE=${CLONE:-runs/bc2:imitation}
+CLONE=${CLONE:-pretrained:clone_es}
 . benchmarks/gpu_setup.sh || exit
 RESUME=""; [ -d "$RUN/checkpoints/latest" ] && RESUME=--resume
 python3 -m mjx_posture.train --config ${CONFIG:-gpu_warmstart} --out "$RUN" --no-progress --budget-s "$BUDGET" \

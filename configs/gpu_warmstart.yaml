@@ -1,5 +1,5 @@
 # DDPG from a warm start, scaled for one GPU: the paper's actor starts as the clone of
-# the ES-tuned controller (python -m mjx_posture.imitation --out runs/bc, see README),
+# the ES-tuned controller (the shipped pretrained:clone_es; python -m mjx_posture.imitation makes one, see README),
 # first with the actor frozen while the critic learns its values, then everything trains.
 # The clone already stands, so episodes are long from the start: budgets in env steps.
 # Why these sizes: with gamma 0.99 and tau 5e-3 the critic needs tens of thousands of
@@ -27,7 +27,7 @@ stages:
     episodes: 1000000000
     env_steps: 2500000
     train: [critic]
-    init_from: runs/bc:imitation
+    init_from: pretrained:clone_es
   - name: finetune
     episodes: 1000000000
     env_steps: 10000000

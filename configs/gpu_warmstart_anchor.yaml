@@ -30,7 +30,7 @@ stages:
     env_steps: 500000       # ~7.8k critic updates at tau 0.05 (CPU: Q fits in ~3k)
     train: [critic]
     tau: 0.05
-    init_from: runs/bc:imitation
+    init_from: pretrained:clone_es
   - name: finetune
     episodes: 1000000000
     env_steps: 20000000

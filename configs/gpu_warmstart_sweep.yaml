@@ -36,7 +36,7 @@ stages:
     episodes: 1000000000
     env_steps: 500000       # ~7.8k critic updates: Q fits at tau 0.05 (CPU: ~3k)
     train: [critic]
-    init_from: runs/bc:imitation
+    init_from: pretrained:clone_es
   - name: finetune
     episodes: 1000000000
     env_steps: 10000000

@@ -202,8 +202,9 @@ class StageConfig:
     cycle_every: int = 5000  # gradient updates per active sub-policy when cycling
     selection: Literal["stage1", "reward"] = "stage1"  # checkpoint rules (see train.py)
     # Start the stage from a policy checkpoint's actor and normaliser: a best point of the
-    # previous stage (e.g. best_median10, refine_best_reward) or RUN_DIR:NAME of another
-    # run (e.g. runs/bc:imitation, a warm start).
+    # previous stage (e.g. best_median10, refine_best_reward), RUN_DIR:NAME of another
+    # run (e.g. runs/bc:imitation, a warm start) or pretrained:NAME, an agent shipped with
+    # the package (e.g. pretrained:clone_es).
     init_from: str = ""
     # Ours: the target networks' rate in this stage (0 = ddpg.tau, or the sweep's), e.g. a
     # fast target while only the critic trains and the paper's slow one after.
@@ -310,7 +311,8 @@ def validate(obj, where: str = "") -> None:
         _check(len(set(names)) == len(names), p + "stages", f"stage names must be unique: {names}")
         _check(not obj.stages[0].init_from or ":" in obj.stages[0].init_from, p + "stages[0].init_from",
                "the first stage has no checkpoint of its own run to start from: leave it empty, "
-               "or warm-start from another run's policy checkpoint as RUN_DIR:NAME")
+               "or warm-start from another run's policy checkpoint as RUN_DIR:NAME "
+               "or from a shipped agent as pretrained:NAME")
         from mjx_posture.learn.schedule import own_init_rule
 
         for i in range(1, len(obj.stages)):

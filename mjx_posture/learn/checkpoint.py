@@ -92,6 +92,30 @@ def load_policy(run_dir: Path, name: str = "best_median10"):
     return agent, actor, norm, cfg, meta
 
 
+def load_policy_source(source: str):
+    """A policy named the way ``init_from`` and ``es --actor`` name one: ``RUN_DIR:NAME``
+    (a policy checkpoint of a run) or ``pretrained[:NAME]`` (an agent shipped with the
+    package, default ``clone_es``). Returns :func:`load_policy`'s tuple; the actor and the
+    normaliser keep their leading row axis (1 for a shipped agent)."""
+    run, sep, name = source.rpartition(":")
+    if not sep:
+        run, name = source, ""
+    if run == "pretrained":
+        if (Path(run) / "config.yaml").is_file():
+            raise CheckpointError(f"{source!r} is ambiguous: ./pretrained is a training run, and "
+                                  "'pretrained:NAME' names a shipped agent; give the run as ./pretrained:NAME")
+        from mjx_posture.learn import shipped
+
+        try:
+            return shipped.load(name or shipped.DEFAULT)
+        except FileNotFoundError as e:
+            raise CheckpointError(str(e)) from None
+    if not sep or not name:
+        raise CheckpointError(f"{source!r}: expected RUN_DIR:NAME (a run's policy checkpoint) "
+                              "or pretrained[:NAME] (a shipped agent)")
+    return load_policy(Path(run), name)
+
+
 def make_agent(cfg):
     from mjx_posture.learn.ddpg import DDPG
     from mjx_posture.sim.env import ACTION_SIZE

@@ -110,8 +110,9 @@ class TrainerCheckpoints:
     # ------------------------------------------------------------------ warm starts
     def policy_rows(self, name):
         """Another run's policy checkpoint (``RUN_DIR:NAME``, e.g. a cloned actor,
-        ``runs/bc:imitation``) as a :class:`~mjx_posture.learn.learner_state.Policy` with a row
-        per agent, on the devices. A checkpoint of one agent fills every row; one of
+        ``runs/bc:imitation``) or a shipped agent (``pretrained:NAME``, e.g.
+        ``pretrained:clone_es``) as a :class:`~mjx_posture.learn.learner_state.Policy` with
+        a row per agent, on the devices. A checkpoint of one agent fills every row; one of
         several gives each agent its own (by seed index, for every variant of a sweep,
         when it has ``num_seeds`` rows)."""
         import jax
@@ -121,7 +122,11 @@ class TrainerCheckpoints:
         from mjx_posture.learn.learner_state import Policy
 
         run, _, ckpt = name.rpartition(":")
-        tree, _ = ck.load(Path(run), ckpt)
+        if run == "pretrained":
+            _, actor, norm, _, _ = ck.load_policy_source(name)
+            tree = dict(actor=actor, normalizer=dict(mean=norm.mean, var=norm.var, count=norm.count))
+        else:
+            tree, _ = ck.load(Path(run), ckpt)
         S, n_seeds = self.num_agents, self.cfg.num_seeds
         rows = int(np.shape(jax.tree_util.tree_leaves(tree["actor"])[0])[0])
         if rows == S:
