@@ -2,7 +2,8 @@
 
     python -m mjx_posture.es [--popsize 48] [--envs-per-member 4] [--seconds 2.5]
                              [--seconds-start S] [--generations 60] [--drop 0 0.04]
-                             [--seeds 1] [--out runs/es] [--resume]
+                             [--set ENV_FIELD=VALUE] [--seeds 1] [--out runs/es] [--resume]
+    python -m mjx_posture.es --actor pretrained:clone_es [--train coordinator] ...
 
 OpenAI-ES (Salimans et al. 2017): antithetic Gaussian perturbations of the flat
 parameter vector, centred-rank fitness shaping, Adam on the estimated gradient. One
@@ -21,12 +22,26 @@ stands ``GROW_AT`` of it, up to ``--seconds``.
 by side in one compiled program (``vmap``): a generation costs what the slowest seed's
 longest-standing env needs, and each seed grows its own horizon.
 
+With ``--actor SOURCE`` the search is over the paper's modular actor instead of the
+linear controller (:class:`mjx_posture.learn.actor_controller.ActorController`): it starts
+from the policy ``SOURCE`` (``pretrained:NAME``, a shipped agent, or ``RUN_DIR:NAME``, a
+run's policy checkpoint), searches the parameters ``--train`` names (default :data:`ACTOR_TRAIN`) and
+holds the rest and the normaliser at the source's. No critic is involved: this is the learner
+for the paper's actor that the critic check (RESULTS.md) points to. ``--set`` changes the
+env the members are scored in, e.g. ``--set obs_noise=0.02`` (fields of
+:class:`mjx_posture.config.EnvConfig`).
+
 Outputs in ``--out``: ``es.json`` (the arguments), ``es.csv`` (one row per generation
 and seed; ``env_steps`` are the seed's, ``env_steps_per_s`` all seeds' together),
 ``controller.npz`` (the mean controller of every seed, :func:`mjx_posture.learn.controllers.save`,
 with a leading seed axis when ``--seeds`` > 1; rewritten atomically every generation;
 ``python -m mjx_posture.evaluate --run OUT`` evaluates every seed) and
 ``checkpoints/latest`` (the whole ES state by name, leading seed axis, for ``--resume``).
+With ``--actor``, instead of ``controller.npz``: ``config.yaml`` (the source's config, with
+the env ES scored in and one seed per search) and the policy checkpoint ``es_mean`` (the
+mean actor of every seed and the source's normaliser, written with ``latest``), so
+``python -m mjx_posture.evaluate --run OUT --checkpoint es_mean`` evaluates it and
+``python -m mjx_posture.pretrained --from OUT:es_mean`` ships it.
 """
 
 from __future__ import annotations
@@ -40,6 +55,15 @@ from typing import Any
 
 from flax import struct
 
+# Search defaults per kind of policy. The actor's values came from perturbing the clone's
+# coordinator under noise on the CPU: sigma 0.03-0.1 moves its standing time measurably,
+# 0.3 halves it; all parts together tolerate ~0.01-0.03.
+SIGMA = dict(linear=0.1, actor=0.03)
+LR = dict(linear=0.05, actor=0.01)
+# What --actor searches by default: the coordinator's output layer (how the sub-policies
+# mix, as a function of the observers' features) and the PTanh output, 3,068 parameters,
+# a dimension a population of hundreds can steer (mjx_posture.learn.actor_controller).
+ACTOR_TRAIN = ("coordinator/dense_1", "ptanh")
 TIE_BREAK = 1e-3  # s of fitness per unit of mean reward per step
 GROW_AT = 0.75  # fraction of the episode the population's mean must stand to double it
 CSV_FIELDS = ("generation", "seed", "horizon_s", "fitness_mean", "fitness_max", "fitness_min",
@@ -173,8 +197,20 @@ def parse_args(argv=None):
                     help="first episode length (s); it doubles each time the population's mean "
                          f"stands {GROW_AT:g} of it, up to --seconds (default: --seconds from the start)")
     ap.add_argument("--generations", type=int, default=60)
-    ap.add_argument("--sigma", type=float, default=0.1, help="perturbation scale")
-    ap.add_argument("--lr", type=float, default=0.05, help="Adam step size")
+    ap.add_argument("--sigma", type=float, default=None,
+                    help=f"perturbation scale (default {SIGMA['linear']:g}; {SIGMA['actor']:g} with --actor)")
+    ap.add_argument("--lr", type=float, default=None,
+                    help=f"Adam step size (default {LR['linear']:g}; {LR['actor']:g} with --actor)")
+    ap.add_argument("--actor", default=None, metavar="SOURCE",
+                    help="search the paper's actor, starting from this policy: pretrained[:NAME] "
+                         "(a shipped agent) or RUN_DIR:NAME (a run's policy checkpoint)")
+    ap.add_argument("--train", nargs="+", default=list(ACTOR_TRAIN), metavar="NAME",
+                    help="with --actor: what is searched: parts (observers policies coordinator "
+                         "ptanh), modules (policy_3) or layers (coordinator/dense_1); default "
+                         f"{' '.join(ACTOR_TRAIN)}, the coordinator's output layer and PTanh")
+    ap.add_argument("--set", dest="overrides", action="append", default=[], metavar="FIELD=VALUE",
+                    help="env config field the members are scored in, e.g. obs_noise=0.02 "
+                         "(repeatable; --drop and --seconds set drop_height and time_limit)")
     ap.add_argument("--drop", type=float, nargs=2, default=[0.0, 0.04], metavar=("LO", "HI"),
                     help="drop heights (m), uniform (default 0 0.04, the training range)")
     ap.add_argument("--seed", type=int, default=0, help="the first seed")
@@ -195,7 +231,9 @@ def main(argv=None):
 
     from mjx_posture.learn import checkpoint as ck
     from mjx_posture.learn import learner_state as ls
+    from mjx_posture import config as cfgmod
     from mjx_posture.learn import controllers
+    from mjx_posture.learn.actor_controller import ActorController
     from mjx_posture.learn.controllers import LinearFeedback
     from mjx_posture.csvlog import CsvLog
     from mjx_posture.sim.env import make_env
@@ -205,11 +243,19 @@ def main(argv=None):
         raise SystemExit(f"--drop {lo} {hi}: need 0 <= LO <= HI")
     if args.seeds < 1:
         raise SystemExit(f"--seeds must be >= 1, got {args.seeds}")
-    env = make_env(drop_height={"uniform": [lo, hi]}, time_limit=args.seconds + 1.0)
-    ctrl = LinearFeedback(LinearFeedback.standing_reference(env))
+    kind = "actor" if args.actor else "linear"
+    sigma = SIGMA[kind] if args.sigma is None else args.sigma
+    lr = LR[kind] if args.lr is None else args.lr
     try:
-        es = OpenES(env, ctrl, args.popsize, args.envs_per_member, args.seconds, args.sigma, args.lr)
-    except ValueError as e:
+        env_cfg = cfgmod.apply_overrides(cfgmod.EnvConfig(), args.overrides)
+        env_cfg = cfgmod.replace(env_cfg, drop_height=cfgmod.uniform(lo, hi), time_limit=args.seconds + 1.0)
+        env = make_env(env_cfg)
+        if args.actor:
+            ctrl, src_cfg, _ = ActorController.load(args.actor, args.train)
+        else:
+            ctrl = LinearFeedback(LinearFeedback.standing_reference(env))
+        es = OpenES(env, ctrl, args.popsize, args.envs_per_member, args.seconds, sigma, lr)
+    except (ValueError, FileNotFoundError) as e:  # ConfigError, CheckpointError among them
         raise SystemExit(f"error: {e}") from None
     out = args.out
     out.mkdir(parents=True, exist_ok=True)
@@ -233,8 +279,13 @@ def main(argv=None):
         if (out / "checkpoints").is_dir() and any((out / "checkpoints").iterdir()):
             raise SystemExit(f"{out} already holds an ES run; use --resume or another --out")
         log.start()
-    (out / "es.json").write_text(json.dumps({k: str(v) if isinstance(v, Path) else v
-                                             for k, v in vars(args).items()}, indent=1))
+    (out / "es.json").write_text(json.dumps(dict({k: str(v) if isinstance(v, Path) else v
+                                                  for k, v in vars(args).items()},
+                                                 sigma=sigma, lr=lr, env=cfgmod.to_dict(env_cfg)),
+                                            indent=1))
+    if args.actor:  # what evaluate and pretrained read: the source's networks, the ES env
+        cfgmod.dump(cfgmod.replace(src_cfg, env=env_cfg, num_seeds=args.seeds, seed=args.seed,
+                                   sweep=()), out / "config.yaml")
     print(f"OpenES: {es.dim} parameters, {args.seeds} seed(s) x {args.popsize} members x "
           f"{args.envs_per_member} envs, episodes up to {es.steps} steps", file=sys.stderr)
     started = time.perf_counter()
@@ -261,17 +312,38 @@ def main(argv=None):
         if broken:
             print(f"WARNING: generation {g}: {broken} episodes ended in a broken state "
                   "(scored 0, counted in es.csv)", file=sys.stderr)
-        params = es.params(state) if args.seeds > 1 else es.params(
-            jax.tree_util.tree_map(lambda x: x[0], state))
-        controllers.save(out / "controller.npz", ctrl, params, generation=g, seeds=np.array(seeds))
         out_of_time = args.budget_s is not None and time.perf_counter() - started >= args.budget_s
-        if g % args.checkpoint_every == 0 or g == args.generations or out_of_time:
+        keep = g % args.checkpoint_every == 0 or g == args.generations or out_of_time
+        if not args.actor:
+            params = es.params(state) if args.seeds > 1 else es.params(
+                jax.tree_util.tree_map(lambda x: x[0], state))
+            controllers.save(out / "controller.npz", ctrl, params, generation=g, seeds=np.array(seeds))
+        elif keep:  # the mean actor of every seed (4 MB each): with latest, not every generation
+            save_actor(out, ctrl, es.params(state), g, seeds)
+        if keep:
             ck.save(out, "latest", ls.to_named(state), dict(generation=g, seeds=args.seeds), step=g)
         if out_of_time:
             print(f"--budget-s {args.budget_s:g} reached after generation {g}; "
                   "continue with --resume", file=sys.stderr)
             break
     return 0
+
+
+ACTOR_CHECKPOINT = "es_mean"
+
+
+def save_actor(out: Path, ctrl, params, generation: int, seeds) -> None:
+    """The mean actor of every seed (``params``: the searched parts, leading seed axis) as
+    the policy checkpoint :data:`ACTOR_CHECKPOINT`, in a training run's layout."""
+    import jax
+    import numpy as np
+
+    from mjx_posture.learn import checkpoint as ck
+
+    n = len(seeds)
+    norm = jax.tree_util.tree_map(lambda x: np.broadcast_to(np.asarray(x), (n,) + np.shape(x)), ctrl.norm)
+    ck.save(out, ACTOR_CHECKPOINT, ck.policy_tree(ctrl.actor(params), norm),
+            dict(generation=generation, seeds=list(seeds), searched=list(ctrl.train)), step=generation)
 
 
 def _each(rows, key, fmt="{:.3f}"):
