@@ -5,6 +5,11 @@
 # seed, and the noise protocol on the clone itself as the reference, on the same card.
 # Repo root, cp312 wheels in .whl/, OUT set.
 #   bash benchmarks/gpu_actor_es.sh RUN_DIR ES_SECONDS [extra es args, e.g. --seeds 3]
+# e.g. EVAL_PER=1 bash benchmarks/gpu_actor_es.sh runs/es_actor 200 --seeds 3 --popsize 256 \
+#   --envs-per-member 4 --seconds 20 --drop 0 0.10 --set 'obs_noise={uniform: [0.0, 0.02]}' \
+#   --set 'act_noise={uniform: [0.0, 0.08]}' --generations 100000 --checkpoint-every 5
+# (scored on the evaluation's 20 s: on 5-s episodes a CPU run lost the clone's standing
+# without noise; RESULTS.md, "ES on the paper's actor").
 # An existing RUN_DIR on the machine (a warm one keeps /tmp, not the repo) is resumed.
 RUN=${1:-runs/es_actor}; BUDGET=${2:-300}; shift 2
 . benchmarks/gpu_setup.sh || exit
