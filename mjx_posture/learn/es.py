@@ -3,7 +3,7 @@
     python -m mjx_posture.es [--popsize 48] [--envs-per-member 4] [--seconds 2.5]
                              [--seconds-start S] [--generations 60] [--drop 0 0.04]
                              [--set ENV_FIELD=VALUE] [--seeds 1] [--out runs/es] [--resume]
-    python -m mjx_posture.es --actor pretrained:clone_es [--train coordinator] ...
+    python -m mjx_posture.es --actor pretrained:clone_es [--train coordinator/dense_1 ptanh] ...
 
 OpenAI-ES (Salimans et al. 2017): antithetic Gaussian perturbations of the flat
 parameter vector, centred-rank fitness shaping, Adam on the estimated gradient. One
