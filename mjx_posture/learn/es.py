@@ -203,7 +203,7 @@ def parse_args(argv=None):
                     help=f"Adam step size (default {LR['linear']:g}; {LR['actor']:g} with --actor)")
     ap.add_argument("--actor", default=None, metavar="SOURCE",
                     help="search the paper's actor, starting from this policy: pretrained[:NAME] "
-                         "(a shipped agent) or RUN_DIR:NAME (a run's policy checkpoint)")
+                         "(a shipped agent) or RUN_DIR:NAME (a run's policy checkpoint; its first seed)")
     ap.add_argument("--train", nargs="+", default=list(ACTOR_TRAIN), metavar="NAME",
                     help="with --actor: what is searched: parts (observers policies coordinator "
                          "ptanh), modules (policy_3) or layers (coordinator/dense_1); default "
