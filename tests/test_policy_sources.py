@@ -37,3 +37,40 @@ def test_a_warm_start_from_a_shipped_agent_fills_every_row():
         assert got.shape[0] == 3
         for row in range(3):
             np.testing.assert_array_equal(np.asarray(got[row]), np.asarray(want[0]))
+
+
+def test_a_warm_start_from_a_runs_checkpoint_needs_no_config(tmp_path):
+    """``init_from: RUN_DIR:NAME`` reads the checkpoint's arrays alone (a run copied
+    without its config.yaml still warm-starts), two seed rows giving each seed its own."""
+    from types import SimpleNamespace
+
+    from mjx_posture.learn.trainer_checkpoints import TrainerCheckpoints
+
+    _, actors, norm, _, _ = shipped.load("clone_es")
+    two = jax.tree_util.tree_map(lambda x: np.concatenate([x, x + 1]), (actors, norm))
+    ck.save(tmp_path, "imitation", ck.policy_tree(*two), {"note": "test"}, step=0)
+    host = SimpleNamespace(num_agents=4, cfg=SimpleNamespace(num_seeds=2))  # 2 variants x 2 seeds
+    policy = TrainerCheckpoints.policy_rows(host, f"{tmp_path}:imitation")
+    for got, want in zip(jax.tree_util.tree_leaves((policy.actor, policy.norm)), jax.tree_util.tree_leaves(two)):
+        np.testing.assert_array_equal(np.asarray(got), np.asarray(want)[[0, 1, 0, 1]])
+    with pytest.raises(ck.CheckpointError, match="it holds 2 agents; this run has 3"):
+        TrainerCheckpoints.policy_rows(SimpleNamespace(num_agents=3, cfg=SimpleNamespace(num_seeds=3)),
+                                       f"{tmp_path}:imitation")
+    with pytest.raises(ck.CheckpointError, match="no checkpoint 'best_reward'"):
+        ck.load_policy_params(f"{tmp_path}:best_reward")
+
+
+def test_tree_paths_round_trip_without_touching_leaves():
+    from mjx_posture.learn import treepaths
+
+    tree = {"policy_3": {"dense_1": {"kernel": np.ones((2, 3), np.float64), "bias": np.zeros(3)}},
+            "ptanh": {"alpha": jax.numpy.ones(2)}}
+    flat = treepaths.flatten(tree)
+    assert sorted(map(treepaths.join, flat)) == ["policy_3/dense_1/bias", "policy_3/dense_1/kernel", "ptanh/alpha"]
+    back = treepaths.nest(flat)
+    assert back["policy_3"]["dense_1"]["kernel"] is tree["policy_3"]["dense_1"]["kernel"]  # no cast, no copy
+    assert jax.tree_util.tree_structure(back) == jax.tree_util.tree_structure(tree)
+    assert treepaths.split("coordinator/dense_1") == ("coordinator", "dense_1")
+    # under tracing too (ActorController rebuilds the actor inside jit)
+    f = jax.jit(lambda t: treepaths.nest({p: 2 * v for p, v in treepaths.flatten(t).items()}))
+    np.testing.assert_array_equal(f(tree)["ptanh"]["alpha"], 2 * np.ones(2))

@@ -30,31 +30,14 @@ import jax
 import numpy as np
 
 from mjx_posture.config import ACTOR_PARTS
+from mjx_posture.learn import treepaths
 from mjx_posture.learn.networks import actor_part
-
-
-def _paths(tree, prefix=()):
-    """{path tuple: leaf} of a nested dict."""
-    out = {}
-    for k, v in tree.items():
-        out.update(_paths(v, prefix + (k,)) if isinstance(v, dict) else {prefix + (k,): v})
-    return out
-
-
-def _nest(flat: dict) -> dict:
-    tree: dict = {}
-    for path, v in flat.items():
-        node = tree
-        for k in path[:-1]:
-            node = node.setdefault(k, {})
-        node[path[-1]] = v
-    return tree
 
 
 def _named(path: tuple, entry: str) -> bool:
     if entry in ACTOR_PARTS:
         return actor_part(path[0]) == entry
-    parts = tuple(entry.split("/"))
+    parts = treepaths.split(entry)
     return path[:len(parts)] == parts
 
 
@@ -63,7 +46,7 @@ class ActorController:
 
     def __init__(self, agent, actor_params, norm, train: Sequence[str] = ACTOR_PARTS):
         train = tuple(train)
-        paths = _paths(actor_params)
+        paths = treepaths.flatten(actor_params)
         unmatched = [e for e in train if not any(_named(p, e) for p in paths)]
         if unmatched or not train:
             modules = sorted({p[0] for p in paths})
@@ -73,7 +56,7 @@ class ActorController:
         self.agent, self.norm, self.train = agent, norm, train
         pick = {p: any(_named(p, e) for e in train) for p in paths}
         # The searched parameters as one flat dict ("coordinator/dense_1/kernel": array).
-        self.searched = {"/".join(p): v for p, v in paths.items() if pick[p]}
+        self.searched = {treepaths.join(p): v for p, v in paths.items() if pick[p]}
         self.frozen = {p: v for p, v in paths.items() if not pick[p]}
 
     @classmethod
@@ -101,7 +84,7 @@ class ActorController:
         key = next(iter(self.searched))
         lead = params[key].shape[:params[key].ndim - self.searched[key].ndim]
         frozen = {p: jax.numpy.broadcast_to(v, lead + v.shape) for p, v in self.frozen.items()}
-        return _nest({**frozen, **{tuple(k.split("/")): v for k, v in params.items()}})
+        return treepaths.nest({**frozen, **{treepaths.split(k): v for k, v in params.items()}})
 
     def policy(self, params, norm, obs, details: bool = False):
         """Excitations in [0, 1]; ``norm`` is ignored: the start policy's normaliser is used."""

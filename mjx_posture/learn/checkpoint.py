@@ -92,11 +92,8 @@ def load_policy(run_dir: Path, name: str = "best_median10"):
     return agent, actor, norm, cfg, meta
 
 
-def load_policy_source(source: str):
-    """A policy named the way ``init_from`` and ``es --actor`` name one: ``RUN_DIR:NAME``
-    (a policy checkpoint of a run) or ``pretrained[:NAME]`` (an agent shipped with the
-    package, default ``clone_es``). Returns :func:`load_policy`'s tuple; the actor and the
-    normaliser keep their leading row axis (1 for a shipped agent)."""
+def _source(source: str):
+    """("pretrained", NAME) for a shipped agent, else (run dir, checkpoint name)."""
     run, sep, name = source.rpartition(":")
     if not sep:
         run, name = source, ""
@@ -104,16 +101,44 @@ def load_policy_source(source: str):
         if (Path(run) / "config.yaml").is_file():
             raise CheckpointError(f"{source!r} is ambiguous: ./pretrained is a training run, and "
                                   "'pretrained:NAME' names a shipped agent; give the run as ./pretrained:NAME")
-        from mjx_posture.learn import shipped
-
-        try:
-            return shipped.load(name or shipped.DEFAULT)
-        except FileNotFoundError as e:
-            raise CheckpointError(str(e)) from None
+        return "pretrained", name
     if not sep or not name:
         raise CheckpointError(f"{source!r}: expected RUN_DIR:NAME (a run's policy checkpoint) "
                               "or pretrained[:NAME] (a shipped agent)")
-    return load_policy(Path(run), name)
+    return Path(run), name
+
+
+def _shipped(name: str):
+    from mjx_posture.learn import shipped
+
+    try:
+        return shipped.load(name or shipped.DEFAULT)
+    except FileNotFoundError as e:
+        raise CheckpointError(str(e)) from None
+
+
+def load_policy_source(source: str):
+    """A policy named the way ``init_from`` and ``es --actor`` name one: ``RUN_DIR:NAME``
+    (a policy checkpoint of a run) or ``pretrained[:NAME]`` (an agent shipped with the
+    package, default ``clone_es``). Returns :func:`load_policy`'s tuple; the actor and the
+    normaliser keep their leading row axis (1 for a shipped agent)."""
+    run, name = _source(source)
+    return _shipped(name) if run == "pretrained" else load_policy(run, name)
+
+
+def load_policy_params(source: str):
+    """(actor params, normaliser) of a policy source as :func:`load_policy_source` names
+    it, host arrays with their leading row axis: what a warm start needs. A run's
+    checkpoint is read without its ``config.yaml`` (the arrays alone say their shapes)."""
+    from mjx_posture.learn.ddpg import Normalizer
+
+    run, name = _source(source)
+    if run == "pretrained":
+        _, actor, norm, _, _ = _shipped(name)
+        return actor, norm
+    tree, _ = load(run, name)
+    return (jax.tree_util.tree_map(np.asarray, tree["actor"]),
+            Normalizer(**{k: np.asarray(v) for k, v in tree["normalizer"].items()}))
 
 
 def make_agent(cfg):

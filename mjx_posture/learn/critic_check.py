@@ -35,6 +35,9 @@ import jax.numpy as jnp
 import numpy as np
 
 
+# The two loops below are their own scans, not :func:`mjx_posture.sim.rollouts.rollout`:
+# one freezes each env at its own step, the other holds a per-env first action, and a
+# rollout's policy sees neither the step index nor per-env parameters.
 def sample_states(env, agent, actor, norm, key, n: int, max_steps: int):
     """``n`` env states the actor reaches: each env follows the deterministic actor from a
     reset for its own number of steps, drawn from [0, max_steps); returns (states, alive)."""

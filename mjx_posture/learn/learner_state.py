@@ -22,6 +22,8 @@ from typing import Any
 import numpy as np
 from flax import struct
 
+from mjx_posture.learn import treepaths
+
 # named-1 (stop <= 8) stored flat leaf_0000 ... leaves in flatten order; named-2 (stops
 # 9-12) kept the stage index and budgets on the host, not in the state.
 LAYOUT = "named-3"
@@ -110,16 +112,7 @@ def to_named(state) -> dict:
     import jax
 
     names, leaves, _ = _names(jax.device_get(state))
-    out: dict = {}
-    for parts, x in zip(names, leaves):
-        x = np.asarray(x)
-        if not x.size:
-            continue
-        node = out
-        for p in parts[:-1]:
-            node = node.setdefault(p, {})
-        node[parts[-1]] = x
-    return out
+    return treepaths.nest((parts, np.asarray(x)) for parts, x in zip(names, leaves) if np.size(x))
 
 
 def from_named(named: dict, template):
@@ -150,7 +143,7 @@ def from_named(named: dict, template):
             wrong.append(f"{'/'.join(parts)} {x.shape} (expected {t.shape})")
         out.append(x.astype(t.dtype))
     expected = {"/".join(p) for p, t in zip(names, leaves) if np.size(t)}
-    extra = sorted(set(_flat_names(named)) - expected)
+    extra = sorted(set(map(treepaths.join, treepaths.flatten(named))) - expected)
     if missing or wrong or extra:
         def head(xs):
             return ", ".join(xs[:6]) + (f" and {len(xs) - 6} more" if len(xs) > 6 else "")
@@ -163,10 +156,3 @@ def from_named(named: dict, template):
               "version of mjx_posture)")
     return jax.tree_util.tree_unflatten(treedef, out)
 
-
-def _flat_names(named: dict, prefix: str = ""):
-    for k, v in named.items():
-        if isinstance(v, dict):
-            yield from _flat_names(v, f"{prefix}{k}/")
-        else:
-            yield f"{prefix}{k}"

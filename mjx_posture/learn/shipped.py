@@ -15,6 +15,8 @@ from pathlib import Path
 
 import numpy as np
 
+from mjx_posture.learn import treepaths
+
 DIR = Path(__file__).resolve().parent.parent / "assets" / "pretrained"
 DEFAULT = "clone_es"  # the paper's modular actor, cloned from the ES-tuned controller
 
@@ -37,24 +39,14 @@ def is_pretrained_file(p) -> bool:
 
 
 def _flatten(tree, prefix: str) -> dict:
-    out = {}
-    for k, v in tree.items():
-        key = f"{prefix}/{k}"
-        out.update(_flatten(v, key) if isinstance(v, dict) else {key: np.asarray(v, np.float32)})
-    return out
+    """``{"PREFIX/module/layer/param": float32 array}``: the file's keys."""
+    return {treepaths.join((prefix,) + p): np.asarray(v, np.float32)
+            for p, v in treepaths.flatten(tree).items()}
 
 
 def _unflatten(flat: dict, prefix: str) -> dict:
-    tree: dict = {}
-    for key, v in flat.items():
-        if not key.startswith(prefix + "/"):
-            continue
-        node = tree
-        parts = key[len(prefix) + 1:].split("/")
-        for part in parts[:-1]:
-            node = node.setdefault(part, {})
-        node[parts[-1]] = v
-    return tree
+    return treepaths.nest((treepaths.split(k)[1:], v) for k, v in flat.items()
+                          if k.startswith(prefix + "/"))
 
 
 def load(name_or_path=DEFAULT):

@@ -8,8 +8,6 @@ the policy checkpoints ``best_*`` (the paper's selection rules, per stage) and
 
 from __future__ import annotations
 
-from pathlib import Path
-
 import numpy as np
 
 
@@ -118,17 +116,11 @@ class TrainerCheckpoints:
         import jax
 
         from mjx_posture.learn import checkpoint as ck
-        from mjx_posture.learn.ddpg import Normalizer
         from mjx_posture.learn.learner_state import Policy
 
-        run, _, ckpt = name.rpartition(":")
-        if run == "pretrained":
-            _, actor, norm, _, _ = ck.load_policy_source(name)
-            tree = dict(actor=actor, normalizer=dict(mean=norm.mean, var=norm.var, count=norm.count))
-        else:
-            tree, _ = ck.load(Path(run), ckpt)
+        actor, norm = ck.load_policy_params(name)
         S, n_seeds = self.num_agents, self.cfg.num_seeds
-        rows = int(np.shape(jax.tree_util.tree_leaves(tree["actor"])[0])[0])
+        rows = int(np.shape(jax.tree_util.tree_leaves(actor)[0])[0])
         if rows == S:
             pick = np.arange(S)
         elif rows == 1:
@@ -139,7 +131,7 @@ class TrainerCheckpoints:
             raise ck.CheckpointError(
                 f"init_from {name!r}: it holds {rows} agents; this run has {S} ({n_seeds} seed(s) "
                 f"per variant): give it 1, {n_seeds} or {S}")
-        policy = Policy(tree["actor"], Normalizer(**tree["normalizer"]))
+        policy = Policy(actor, norm)
         return jax.device_put(jax.tree_util.tree_map(lambda x: np.asarray(x)[pick], policy))
 
     def stage_sources(self) -> dict:
