@@ -35,15 +35,17 @@ def test_obs_groups_layout():
     assert starts[0] == 0 and starts[1:] == stops[:-1] and stops[-1] == OBS_SIZE == 169
 
 
-def test_reset_and_step_jit_and_vmap_256(env):
-    n = 256
-    s = jax.jit(jax.vmap(env.reset))(jax.random.split(jax.random.PRNGKey(0), n))
-    assert s.obs.shape == (n, 169) and s.reward.shape == (n,) and s.done.shape == (n,)
-    s2 = jax.jit(jax.vmap(env.step))(s, jnp.full((n, 22), 0.05))
-    assert s2.obs.shape == (n, 169)
-    assert "standing_time" in s2.metrics and s2.metrics["standing_time"].shape == (n,)
-    np.testing.assert_allclose(np.asarray(s2.metrics["standing_time"]), 0.01, atol=1e-7)
-    assert np.all(np.isfinite(np.asarray(s2.obs)))
+def test_reset_and_step_jit_and_vmap(env, batched):
+    """The default reset, jitted and vmapped, then stepped by the shared batched rollout
+    (the vmapped step inside ``lax.scan``: one compiled program for the whole module)."""
+    _, roll = batched
+    s = jax.jit(jax.vmap(env.reset))(jax.random.split(jax.random.PRNGKey(0), BATCH))
+    assert s.obs.shape == (BATCH, 169) and s.reward.shape == (BATCH,) and s.done.shape == (BATCH,)
+    _, rec = roll(s, jnp.full((CHUNK, BATCH, 22), 0.05))
+    assert rec["obs"].shape == (CHUNK, BATCH, 169)
+    assert "standing_time" in rec["metrics"] and rec["metrics"]["standing_time"].shape == (CHUNK, BATCH)
+    np.testing.assert_allclose(np.asarray(rec["metrics"]["standing_time"][0]), 0.01, atol=1e-7)
+    assert np.all(np.isfinite(np.asarray(rec["obs"][0])))
     # Default scenario: drop 2 +- 2 cm above 0.94 m.
     h0 = np.asarray(s.data.qpos[:, env.info.pelvis_ty_qpos])
     assert h0.min() >= 0.94 - 1e-6 and h0.max() <= 0.98 + 1e-6 and h0.std() > 0.005
@@ -192,20 +194,12 @@ def test_noise_scenarios(env):
     assert 0.05 < np.std(a - b) < 0.15
 
 
-def test_rollout_api(env):
-    def policy(params, obs, key):
-        return jnp.full((22,), params)
-
-    final, rec = jax.jit(lambda k: rollout(env, policy, 0.05, k, num_envs=4, num_steps=3))(
-        jax.random.PRNGKey(0))
-    assert rec["obs"].shape == (3, 4, 169) and rec["reward"].shape == (3, 4)
-    assert final.obs.shape == (4, 169)
-
-
 def test_rollout_resets_finished_episodes_and_records_steps():
     """reset_done: an env whose episode ended starts a fresh one; keep sees the state
-    acted in, the action, the policy's aux and the next state."""
-    from mjx_posture.sim.rollouts import rollout as roll
+    acted in, the action, the policy's aux and the next state. On the toy env: the loop
+    is env-agnostic, and the posture env runs through it in every recorded episode
+    (``eval.trials.record_episode``, tests/test_evaluate.py)."""
+    roll = rollout  # the public name, ``from mjx_posture import rollout``
     from mjx_posture.sim.toy_env import PointReach
 
     env = PointReach(horizon=4, auto_reset=False)

@@ -324,23 +324,26 @@ def test_bc_weight_pulls_the_actor_to_the_replay_actions():
     -Q / mean|Q| + bc_weight * MSE(pi(s), a), and a strong pull fits the batch's actions."""
     spec = schedule.StageSpec.from_config(StageConfig(train=tuple(C.ACTOR_PARTS)))
     plain, ts0, batch = _tiny_agent_and_batch(anchored=True)  # measures, does not pull
-    _, m = plain.update(ts0, batch, spec, jnp.int32(-1))
-    q = plain.q_value(ts0, batch.obs, plain.policy(ts0.actor, ts0.norm, batch.obs))
+    # Every update jitted, its first call included: run eagerly, an update dispatches
+    # (and compiles) its many small ops one by one, slower than compiling it whole.
+    plain_update = jax.jit(lambda t: plain.update(t, batch, spec, jnp.int32(-1)))
+    _, m = plain_update(ts0)
+    a0, q = jax.jit(lambda t: (lambda a: (a, plain.q_value(t, batch.obs, a)))(
+        plain.policy(t.actor, t.norm, batch.obs)))(ts0)
     np.testing.assert_allclose(m["actor_loss"], -np.mean(q), rtol=1e-6)
-    a0 = plain.policy(ts0.actor, ts0.norm, batch.obs)
     np.testing.assert_allclose(m["bc_mse"], np.mean((a0 - batch.action) ** 2), rtol=1e-5)
 
     bc, ts, _ = _tiny_agent_and_batch(bc_weight=100.0)
-    _, m = bc.update(ts, batch, spec, jnp.int32(-1))
+    update = jax.jit(lambda ts: bc.update(ts, batch, spec, jnp.int32(-1)))
+    _, m = update(ts)
     np.testing.assert_allclose(m["actor_loss"], -np.mean(q) / np.mean(np.abs(q)) + 100.0 * m["bc_mse"],
                                rtol=1e-5)
-    update = jax.jit(lambda ts: bc.update(ts, batch, spec, jnp.int32(-1)))
     first = None
     for _ in range(200):
         ts, m = update(ts)
         first = float(m["bc_mse"]) if first is None else first
     assert float(m["bc_mse"]) < 0.2 * first
-    plain_update, plain_ts = jax.jit(lambda t: plain.update(t, batch, spec, jnp.int32(-1))), ts0
+    plain_ts = ts0
     for _ in range(200):
         plain_ts, pm = plain_update(plain_ts)
     assert float(m["bc_mse"]) < 0.5 * float(pm["bc_mse"])  # Q alone does not fit the actions
@@ -501,9 +504,11 @@ def test_resume_reproduces_uninterrupted_run(tmp_path):
     cfg = short_config(stages=[dict(name="s1", episodes=60),
                                dict(name="s2", episodes=30, train=["coordinator"])])
     a, b = tmp_path / "a", tmp_path / "b"
-    Trainer(cfg, a, env=PointReach(), progress=False, devices=1).run(checkpoint_every=1)
+    # Only the interrupted run needs a checkpoint at every chunk (its kill point's);
+    # orbax saves are most of this test's time.
+    Trainer(cfg, a, env=PointReach(), progress=False, devices=1).run(checkpoint_every=100)
     Trainer(cfg, b, env=PointReach(), progress=False, devices=1).run(checkpoint_every=1, stop_after_chunks=5)
-    Trainer(cfg, b, env=PointReach(), progress=False, devices=1).run(resume=True, checkpoint_every=1)
+    Trainer(cfg, b, env=PointReach(), progress=False, devices=1).run(resume=True, checkpoint_every=100)
 
     def rows(p):
         with (p / "metrics.csv").open() as f:
