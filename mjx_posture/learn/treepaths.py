@@ -11,19 +11,19 @@ from __future__ import annotations
 
 from typing import Any, Iterable, Mapping
 
-Path = tuple  # a leaf's keys, outermost first: ("policy_3", "dense_1", "kernel")
+KeyPath = tuple  # a leaf's keys, outermost first: ("policy_3", "dense_1", "kernel")
 
 
-def flatten(tree: Mapping, prefix: Path = ()) -> dict[Path, Any]:
+def flatten(tree: Mapping, prefix: KeyPath = ()) -> dict[KeyPath, Any]:
     """``{path tuple: leaf}`` of nested dicts (every non-dict value is a leaf)."""
-    out: dict[Path, Any] = {}
+    out: dict[KeyPath, Any] = {}
     for k, v in tree.items():
         path = prefix + (k,)
         out.update(flatten(v, path) if isinstance(v, Mapping) else {path: v})
     return out
 
 
-def nest(items: Mapping[Path, Any] | Iterable[tuple[Path, Any]]) -> dict:
+def nest(items: Mapping[KeyPath, Any] | Iterable[tuple[KeyPath, Any]]) -> dict:
     """The nested dicts that :func:`flatten` came from."""
     tree: dict = {}
     for path, v in (items.items() if isinstance(items, Mapping) else items):
@@ -34,9 +34,9 @@ def nest(items: Mapping[Path, Any] | Iterable[tuple[Path, Any]]) -> dict:
     return tree
 
 
-def join(path: Path, sep: str = "/") -> str:
+def join(path: KeyPath, sep: str = "/") -> str:
     return sep.join(str(k) for k in path)
 
 
-def split(name: str, sep: str = "/") -> Path:
+def split(name: str, sep: str = "/") -> KeyPath:
     return tuple(name.split(sep))
