@@ -361,9 +361,11 @@ def test_stage_tau_overrides_the_agents_tau():
     """StageConfig.tau (ours): the targets' rate in that stage; 0 keeps ddpg.tau."""
     agent, ts0, batch = _tiny_agent_and_batch(tau=0.01)
 
+    # One compiled update for the three stages (a spec is data, not part of the program).
+    update = jax.jit(lambda spec: agent.update(ts0, batch, spec, jnp.int32(-1))[0])
+
     def target_step(stage_tau):
-        spec = schedule.StageSpec.from_config(StageConfig(tau=stage_tau))
-        return agent.update(ts0, batch, spec, jnp.int32(-1))[0]
+        return update(schedule.StageSpec.from_config(StageConfig(tau=stage_tau)))
 
     ts1 = target_step(1.0)
     assert _same(ts1.critic_target, ts1.critic) and _same(ts1.actor_target, ts1.actor)
