@@ -198,8 +198,8 @@ def test_rollout_resets_finished_episodes_and_records_steps():
     """reset_done: an env whose episode ended starts a fresh one; keep sees the state
     acted in, the action, the policy's aux and the next state. On the toy env: the loop
     is env-agnostic, and the posture env runs through it in every recorded episode
-    (``eval.trials.record_episode``, tests/test_evaluate.py)."""
-    roll = rollout  # the public name, ``from mjx_posture import rollout``
+    (``eval.trials.record_episode``, tests/test_evaluate.py). Through the public name,
+    ``from mjx_posture import rollout``."""
     from mjx_posture.sim.toy_env import PointReach
 
     env = PointReach(horizon=4, auto_reset=False)
@@ -208,14 +208,14 @@ def test_rollout_resets_finished_episodes_and_records_steps():
         return jnp.full((2,), p), jax.random.uniform(key)
 
     keep = lambda t: dict(t=t.state.info["steps"], done=t.next.done, a=t.action, aux=t.aux)  # noqa: E731
-    _, rec = roll(env, policy, 0.3, jax.random.PRNGKey(0), 2, 10, keep=keep, reset_done=True, with_aux=True)
+    _, rec = rollout(env, policy, 0.3, jax.random.PRNGKey(0), 2, 10, keep=keep, reset_done=True, with_aux=True)
     np.testing.assert_array_equal(np.asarray(rec["t"][:, 0]), [0, 1, 2, 3, 0, 1, 2, 3, 0, 1])
     assert np.asarray(rec["done"])[3].all() and rec["a"].shape == (10, 2, 2)
     assert np.unique(np.asarray(rec["aux"])).size == 20  # a policy key per env and step
-    _, rec = roll(env, policy, 0.3, jax.random.PRNGKey(0), 2, 10, keep=keep, with_aux=True)
+    _, rec = rollout(env, policy, 0.3, jax.random.PRNGKey(0), 2, 10, keep=keep, with_aux=True)
     assert np.asarray(rec["t"][-1, 0]) == 9  # without reset_done it runs on past the end
     with pytest.raises(ValueError, match="auto_reset"):
-        roll(PointReach(auto_reset=True), policy, 0.3, jax.random.PRNGKey(0), 2, 3, reset_done=True)
+        rollout(PointReach(auto_reset=True), policy, 0.3, jax.random.PRNGKey(0), 2, 3, reset_done=True)
 
 
 def test_bad_input_is_reported_clearly(env):

@@ -328,8 +328,12 @@ def test_bc_weight_pulls_the_actor_to_the_replay_actions():
     # (and compiles) its many small ops one by one, slower than compiling it whole.
     plain_update = jax.jit(lambda t: plain.update(t, batch, spec, jnp.int32(-1)))
     _, m = plain_update(ts0)
-    a0, q = jax.jit(lambda t: (lambda a: (a, plain.q_value(t, batch.obs, a)))(
-        plain.policy(t.actor, t.norm, batch.obs)))(ts0)
+    @jax.jit
+    def action_and_q(t):
+        a = plain.policy(t.actor, t.norm, batch.obs)
+        return a, plain.q_value(t, batch.obs, a)
+
+    a0, q = action_and_q(ts0)
     np.testing.assert_allclose(m["actor_loss"], -np.mean(q), rtol=1e-6)
     np.testing.assert_allclose(m["bc_mse"], np.mean((a0 - batch.action) ** 2), rtol=1e-5)
 

@@ -78,7 +78,6 @@ def load_policy(run_dir: Path, name: str = "best_median10"):
     deterministic action.
     """
     from mjx_posture import config as cfgmod
-    from mjx_posture.learn.ddpg import Normalizer
 
     run_dir = Path(run_dir)
     cfg_path = run_dir / "config.yaml"
@@ -86,10 +85,15 @@ def load_policy(run_dir: Path, name: str = "best_median10"):
         raise CheckpointError(f"{run_dir} is not a training run (no config.yaml)")
     cfg = cfgmod.load(cfg_path)
     tree, meta = load(run_dir, name)
-    agent = make_agent(cfg)
-    norm = Normalizer(**{k: np.asarray(v) for k, v in tree["normalizer"].items()})
-    actor = jax.tree_util.tree_map(np.asarray, tree["actor"])
-    return agent, actor, norm, cfg, meta
+    return (make_agent(cfg), *_policy_arrays(tree), cfg, meta)
+
+
+def _policy_arrays(tree):
+    """(actor params, Normalizer) of a restored policy checkpoint, as host arrays."""
+    from mjx_posture.learn.ddpg import Normalizer
+
+    return (jax.tree_util.tree_map(np.asarray, tree["actor"]),
+            Normalizer(**{k: np.asarray(v) for k, v in tree["normalizer"].items()}))
 
 
 def _source(source: str):
@@ -130,15 +134,11 @@ def load_policy_params(source: str):
     """(actor params, normaliser) of a policy source as :func:`load_policy_source` names
     it, host arrays with their leading row axis: what a warm start needs. A run's
     checkpoint is read without its ``config.yaml`` (the arrays alone say their shapes)."""
-    from mjx_posture.learn.ddpg import Normalizer
-
     run, name = _source(source)
     if run == "pretrained":
         _, actor, norm, _, _ = _shipped(name)
         return actor, norm
-    tree, _ = load(run, name)
-    return (jax.tree_util.tree_map(np.asarray, tree["actor"]),
-            Normalizer(**{k: np.asarray(v) for k, v in tree["normalizer"].items()}))
+    return _policy_arrays(load(run, name)[0])
 
 
 def make_agent(cfg):

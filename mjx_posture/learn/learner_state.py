@@ -142,7 +142,7 @@ def from_named(named: dict, template):
         if x.shape != t.shape:
             wrong.append(f"{'/'.join(parts)} {x.shape} (expected {t.shape})")
         out.append(x.astype(t.dtype))
-    expected = {"/".join(p) for p, t in zip(names, leaves) if np.size(t)}
+    expected = {treepaths.join(p) for p, t in zip(names, leaves) if np.size(t)}
     extra = sorted(set(map(treepaths.join, treepaths.flatten(named))) - expected)
     if missing or wrong or extra:
         def head(xs):
