@@ -323,8 +323,21 @@ def make_env(config: EnvConfig | None = None, auto_reset: bool = False, **overri
 
     ``make_env(drop_height=0.06, obs_noise=0.02, time_limit=600.0)``; unknown keys and
     impossible values raise :class:`~mjx_posture.config.ConfigError`.
+
+    An env is a value of its config (nothing in it changes after construction), and the
+    same config gives back the same env object: its jitted ``reset``, ``reset_with`` and
+    ``step`` are then traced once per process and input shape, not once per caller. Each
+    new env object costs a fresh trace of the physics, 2-5 s on a CPU and 2-4 times that
+    inside a ``vmap``, which a second evaluation, a resumed search or a notebook's second
+    CLI call would otherwise pay again. ``PostureEnv(config)`` always builds a new one.
     """
     config = config or EnvConfig()
     if overrides:
         config = cfgmod.replace(config, **overrides)
+    cfgmod.validate(config)  # before the cache: a bad config raises every time
+    return _shared_env(config, bool(auto_reset))
+
+
+@functools.lru_cache(maxsize=8)
+def _shared_env(config: EnvConfig, auto_reset: bool) -> PostureEnv:
     return PostureEnv(config, auto_reset=auto_reset)
