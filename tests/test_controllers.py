@@ -110,7 +110,8 @@ def test_es_scores_a_broken_episode_zero_and_counts_it():
 def test_shipped_controller_stands_after_every_drop(tmp_path):
     """The ES-tuned controller shipped with the package stands every drop test of 0-10 cm
     (3 s here; 360 s on a GPU, RESULTS.md); a passive body falls within about 1 s. It is
-    loaded the way ``evaluate --run`` loads an ES run."""
+    loaded the way ``evaluate --run`` loads an ES run. (test_evaluate's constant
+    excitations run through this same program: 3 s, blocks of 10.)"""
     import json
 
     from mjx_posture.eval import evaluate

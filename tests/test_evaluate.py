@@ -19,12 +19,18 @@ from mjx_posture.eval.trials import (PAPER_TEST_SEEDS, Evaluator, TrialSet, buil
 from mjx_posture.sim.model_facts import COORDINATES
 
 
+# The evaluation horizon of every test here (the CLI's --horizon too): one compiled
+# evaluator per agent interface. At 3 s the smoke agent's env is the constant-excitation
+# tests' env below, so they share its traced physics as well.
+HORIZON = 3.0
+
+
 @pytest.fixture(scope="module")
 def policy(smoke_run):
     out, cfg = smoke_run
     agent, actors, norm, cfg, meta = ck.load_policy(out, "best_median10")
     pick = lambda t: jax.tree_util.tree_map(lambda x: jnp.asarray(x[0]), t)  # noqa: E731
-    env = make_env(cfg.env, time_limit=5.0)
+    env = make_env(cfg.env, time_limit=HORIZON)
     return env, agent, pick(actors), pick(norm)
 
 
@@ -73,7 +79,7 @@ def test_protocol_definitions():
 
 def test_standing_duration_exact_and_batch_independent(policy, episode):
     env, agent, actor, norm = policy
-    ev = Evaluator(env, agent, horizon=5.0)  # CPU default: one test per block
+    ev = Evaluator(env, agent, horizon=HORIZON)  # CPU default: one test per block
     tests = build_trials(["drop", "incline"], 1, (10638,))
     i = 2  # the 2-3 cm bin, dropped from exactly 2 cm: the recorded episode's scenario
     assert tests.protocol[i] == "drop" and EPISODE_DROP <= tests.drop[i] < EPISODE_DROP + 0.01
@@ -96,53 +102,66 @@ def test_standing_duration_exact_and_batch_independent(policy, episode):
     assert (h[-1] < 0.6 or roll[-1] > limit) and np.all(h[:-1] >= 0.6) and np.all(roll[:-1] <= limit)
 
 
-class ConstAgent:
-    """Every excitation at ``actor["u"]``: one compiled evaluator for 0 and for NaN."""
-
-    def policy(self, actor, norm, obs, details=False):
-        return jnp.full(obs.shape[:-1] + (22,), actor["u"])
+# Constant excitations u, as the shipped linear feedback controller with no feedback
+# (W = 0) and b = logit(u): on the default env at 3 s in blocks of 10, this is the program
+# test_controllers' shipped-controller test compiles (loaded from the compilation cache
+# here instead of compiled again).
+CONST_BLOCK = 10
 
 
 @pytest.fixture(scope="module")
-def const_evaluator(policy):
-    return Evaluator(policy[0], ConstAgent(), horizon=5.0)
+def const_evaluator():
+    from mjx_posture.learn import controllers
+
+    ctrl = controllers.pretrained()[0]  # its standing reference is part of the program
+    return Evaluator(make_env(time_limit=HORIZON), ctrl, horizon=HORIZON,
+                     block=CONST_BLOCK)
+
+
+def const(u: float) -> dict:
+    """The controller's parameters for excitation ``u`` everywhere."""
+    with np.errstate(divide="ignore"):
+        logit = np.log(u) - np.log1p(-u)  # -inf at 0, NaN for NaN
+    return dict(W=jnp.zeros((22, 25), jnp.float32), b=jnp.full((22,), logit, jnp.float32))
 
 
 def test_zero_excitation_falls_in_every_protocol(const_evaluator):
     tests = build_trials(["drop", "noise", "incline", "oblique"], 1, (12190,))
-    st, broken = const_evaluator.standing_times({"u": jnp.float32(0.0)}, None, tests)
-    assert np.all(st < 3.0), st
+    st, broken = const_evaluator.standing_times(const(0.0), None, tests)
+    assert np.all(st < HORIZON), st
     assert np.all(broken == 0)
+    obs = const_evaluator.env.reset(jax.random.PRNGKey(0)).obs
+    assert float(jnp.max(const_evaluator.agent.policy(const(0.0), None, obs))) == 0.0  # exactly
 
 
-def test_sharded_evaluation_matches(policy, const_evaluator):
+def test_sharded_evaluation_matches(const_evaluator):
     """Blocks split over 4 (conftest's host) devices give the one-device durations; the
     one-device side is the module's compiled evaluator."""
-    env = policy[0]
+    env, agent = const_evaluator.env, const_evaluator.agent
     trials = build_trials(["drop"], 1, (10638,))
-    u = {"u": jnp.float32(0.05)}
+    u = const(0.05)
     one = const_evaluator.standing_times(u, None, trials)[0]
-    four = Evaluator(env, ConstAgent(), horizon=5.0, block=4, devices=4).standing_times(u, None, trials)[0]
+    four = Evaluator(env, agent, horizon=HORIZON, block=4, devices=4).standing_times(u, None, trials)[0]
     np.testing.assert_allclose(four, one, atol=0.0101)  # at most one control step apart
     with pytest.raises(ValueError, match="--devices 4: --block 6 cannot be split evenly over 4 devices"):
-        Evaluator(env, ConstAgent(), horizon=5.0, block=6, devices=4)
+        Evaluator(env, agent, horizon=HORIZON, block=6, devices=4)
 
 
-def test_broken_simulation_is_never_standing_time(policy, const_evaluator):
+def test_broken_simulation_is_never_standing_time(const_evaluator):
     """A blow-up (NaN excitations) ends the test at once, is counted, and never enters
     the statistics."""
-    env = policy[0]
     tests = build_trials(["drop"], 1, (12190,))
-    st, broken = const_evaluator.standing_times({"u": jnp.float32(jnp.nan)}, None, tests)
+    st, broken = const_evaluator.standing_times(const(np.nan), None, tests)
     assert np.all(broken == 1), broken  # every test: non-finite on its first step
-    assert np.allclose(st, env.dt)
+    assert np.allclose(st, const_evaluator.env.dt)
     summary = summarise(tests, st, broken)["drop"]
     assert summary["nonfinite"] == len(tests) and summary["implausible"] == 0
     assert np.isnan(summary["mean"])
     cond = next(iter(summary["conditions"].values()))
     assert cond["standing"] == [None] * cond["n"] and cond["nonfinite"] == cond["n"]
     md = markdown({"nan": dict(protocols={"drop": summary}, meta=dict(
-        run="r", checkpoint="c", train_seed=0, n_tests=len(tests), wall_s=0.0, device="cpu"))}, 5.0)
+        run="r", checkpoint="c", train_seed=0, n_tests=len(tests), wall_s=0.0, device="cpu"))},
+        HORIZON)
     assert "broken" in md and f" / {cond['n']} |" in md
 
 
@@ -213,9 +232,9 @@ def test_evaluate_and_render_cli(smoke_run, tmp_path):
 
     run, _ = smoke_run
     out = tmp_path / "eval"
-    # Horizon 5 s and the 3 s episode: the same compiled functions as the fixtures above
+    # HORIZON and the 3 s episode: the same compiled functions as the fixtures above
     # (loaded from the compilation cache instead of compiled again), render's too.
-    assert evaluate.main(["--run", str(run), "--protocol", "all", "--horizon", "5",
+    assert evaluate.main(["--run", str(run), "--protocol", "all", "--horizon", str(HORIZON),
                           "--per-condition", "1", "--seeds", "10638", "--episode-seconds",
                           str(EPISODE_SECONDS), "--out", str(out)]) == 0
     res = json.loads((out / "results.json").read_text())
@@ -263,18 +282,18 @@ def test_missing_checkpoint_and_unknown_protocol(smoke_run, tmp_path):
 
 
 def test_the_shipped_agent_stands_on_a_fresh_install(tmp_path, capsys):
-    # The package's own agent (mjx_posture.eval.pretrained): no run, no training. Horizon 5 s
+    # The package's own agent (mjx_posture.eval.pretrained): no run, no training. HORIZON
     # and the 3 s episode, as above: the same compiled programs (the same networks).
     from mjx_posture.eval import evaluate, pretrained, render
 
     assert "clone_es" in pretrained.available()
     out = tmp_path / "pre"
-    assert evaluate.main(["--pretrained", "--protocol", "drop", "--horizon", "5", "--per-condition", "1",
+    assert evaluate.main(["--pretrained", "--protocol", "drop", "--horizon", str(HORIZON), "--per-condition", "1",
                           "--seeds", "10638", "--episode-seconds", str(EPISODE_SECONDS), "--no-figures",
                           "--strict", "--out", str(out)]) == 0
     res = json.loads((out / "results.json").read_text())["pretrained:clone_es"]
     drop = res["protocols"]["drop"]
-    assert drop["min"] == 5.0 and drop.get("nonfinite", 0) == 0 and drop.get("implausible", 0) == 0
+    assert drop["min"] == HORIZON and drop.get("nonfinite", 0) == 0 and drop.get("implausible", 0) == 0
     assert res["meta"]["checkpoint"] == "pretrained:clone_es"
     video = tmp_path / "pre.mp4"
     assert render.main(["--pretrained", "--drop", str(EPISODE_DROP), "--seconds", str(EPISODE_SECONDS),
