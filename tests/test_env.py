@@ -175,13 +175,15 @@ def test_physics_is_traced_at_float32_whatever_the_callers_precision(env):
     assert dots > 0 and jaxpr.count("Precision.HIGHEST, Precision.HIGHEST") == dots
 
 
-def test_one_env_per_config(env):
+def test_one_env_per_config():
     """make_env gives back the same env for the same config (its jitted step traced once
     per process); a bad config raises every time, never a cached env."""
+    env = make_env()
     assert make_env() is env and make_env(EnvConfig()) is env
     assert make_env(time_limit=env.config.time_limit) is env
     other = make_env(time_limit=0.02, drop_height=0.0)
     assert other is not env and other.config.time_limit == 0.02
+    assert make_env(time_limit=0.02, drop_height=0.0, auto_reset=True) is not other
     for _ in range(2):
         with pytest.raises(ConfigError, match=r"tendon: 'wobbly' is not one of \['elastic', 'rigid'\]"):
             make_env(tendon="wobbly")
