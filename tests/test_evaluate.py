@@ -118,20 +118,20 @@ def const_evaluator():
                      block=CONST_BLOCK)
 
 
-def const(u: float) -> dict:
-    """The controller's parameters for excitation ``u`` everywhere."""
+def const(ev, u: float) -> dict:
+    """``ev``'s controller's parameters for excitation ``u`` everywhere: no feedback, b =
+    logit(u), which is -inf at 0 and NaN for NaN."""
     with np.errstate(divide="ignore"):
-        logit = np.log(u) - np.log1p(-u)  # -inf at 0, NaN for NaN
-    return dict(W=jnp.zeros((22, 25), jnp.float32), b=jnp.full((22,), logit, jnp.float32))
+        return ev.agent.init(u)
 
 
 def test_zero_excitation_falls_in_every_protocol(const_evaluator):
     tests = build_trials(["drop", "noise", "incline", "oblique"], 1, (12190,))
-    st, broken = const_evaluator.standing_times(const(0.0), None, tests)
+    st, broken = const_evaluator.standing_times(const(const_evaluator, 0.0), None, tests)
     assert np.all(st < HORIZON), st
     assert np.all(broken == 0)
     obs = const_evaluator.env.reset(jax.random.PRNGKey(0)).obs
-    assert float(jnp.max(const_evaluator.agent.policy(const(0.0), None, obs))) == 0.0  # exactly
+    assert float(jnp.max(const_evaluator.agent.policy(const(const_evaluator, 0.0), None, obs))) == 0.0  # exactly
 
 
 def test_sharded_evaluation_matches(const_evaluator):
@@ -139,7 +139,7 @@ def test_sharded_evaluation_matches(const_evaluator):
     one-device side is the module's compiled evaluator."""
     env, agent = const_evaluator.env, const_evaluator.agent
     trials = build_trials(["drop"], 1, (10638,))
-    u = const(0.05)
+    u = const(const_evaluator, 0.05)
     one = const_evaluator.standing_times(u, None, trials)[0]
     four = Evaluator(env, agent, horizon=HORIZON, block=4, devices=4).standing_times(u, None, trials)[0]
     np.testing.assert_allclose(four, one, atol=0.0101)  # at most one control step apart
@@ -151,7 +151,7 @@ def test_broken_simulation_is_never_standing_time(const_evaluator):
     """A blow-up (NaN excitations) ends the test at once, is counted, and never enters
     the statistics."""
     tests = build_trials(["drop"], 1, (12190,))
-    st, broken = const_evaluator.standing_times(const(np.nan), None, tests)
+    st, broken = const_evaluator.standing_times(const(const_evaluator, np.nan), None, tests)
     assert np.all(broken == 1), broken  # every test: non-finite on its first step
     assert np.allclose(st, const_evaluator.env.dt)
     summary = summarise(tests, st, broken)["drop"]

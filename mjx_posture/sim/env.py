@@ -334,8 +334,7 @@ def make_env(config: EnvConfig | None = None, auto_reset: bool = False, **overri
     config = config or EnvConfig()
     if overrides:
         config = cfgmod.replace(config, **overrides)
-    cfgmod.validate(config)  # before the cache: a bad config raises every time
-    return _shared_env(config, bool(auto_reset))
+    return _shared_env(config, bool(auto_reset))  # a call that raises is never cached
 
 
 @functools.lru_cache(maxsize=8)
