@@ -1,18 +1,24 @@
 #!/usr/bin/env bash
-# GPU (issue 10, item 6): where a DDPG update's time goes (update_profile.py: batch fit,
-# kernel trace, network precision and flat-optimizer probes), the training chunk at batch
-# 4096 at network.precision float32 and bfloat16, then the env step with its physics
-# traced at float32 against the previous code in _base/ (which took the caller's default
-# precision), all on the same card in the same call. Repo root, cp312 wheels in .whl/, OUT set.
+# GPU (issue 10, item 6), all on the same card in the same call, most wanted first:
+#  1. the training chunk at batch 4096 (512 envs, 32 updates per iteration): per-leaf
+#     updates (the default), ddpg.flat_updates (one vector per network during the
+#     updates), and network.precision bfloat16 with flat updates;
+#  2. where an update's time goes (update_profile.py: batch fit, kernel trace, precision
+#     and flat probes);
+#  3. the env step with its physics traced at float32 against the code before the pinning
+#     (_base/, optional), which took the caller's default precision.
+# Repo root, cp312 wheels in .whl/, OUT set.
 . benchmarks/gpu_setup.sh || exit
-python3 benchmarks/update_profile.py --batch 4096 1024 16384 --updates 50 --repeats 3 \
-  --variant tf32 bfloat16 flat_opt --trace --out $OUT/update_profile.json 2>&1 | grep -v -i warp \
-  | grep -E '^\{"(variant|fit)|_per_update|busy_fraction|"name"' | head -40
 T="benchmarks/train_throughput.py --config configs/iterative.yaml --chunk-steps 10 --repeats 2 --envs 512"
 T="$T --set ddpg.batch_size=4096 --set ddpg.updates_per_step=32"
-python3 $T --out $OUT/train_b4096_float32.json 2>&1 | grep -v -i warp | tail -1
-python3 $T --set network.precision=bfloat16 --out $OUT/train_b4096_bfloat16.json 2>&1 | grep -v -i warp | tail -1
-E="benchmarks/env_throughput.py --backend mjx --batch 4096 16384 --steps 50 --repeats 2"
-python3 $E --out $OUT/env_exact.json 2>&1 | grep -v -i warp | tail -3
-[ -d _base ] && (cd _base && PYTHONPATH=/tmp/site:$PWD python3 $E --out $OUT/env_base.json 2>&1 | grep -v -i warp | tail -3)
+python3 $T --out $OUT/train_b4096_tree.json 2>&1 | grep -v -i warp | tail -1
+python3 $T --set ddpg.flat_updates=true --out $OUT/train_b4096_flat.json 2>&1 | grep -v -i warp | tail -1
+python3 $T --set ddpg.flat_updates=true --set network.precision=bfloat16 \
+  --out $OUT/train_b4096_flat_bfloat16.json 2>&1 | grep -v -i warp | tail -1
+python3 benchmarks/update_profile.py --batch 4096 1024 16384 --updates 50 --repeats 3 \
+  --variant flat tf32 bfloat16 --trace --out $OUT/update_profile.json 2>&1 | grep -v -i warp \
+  | grep -E '^\{"(variant|fit)|_per_update|busy_fraction|"name"' | head -40
+E="benchmarks/env_throughput.py --backend mjx --batch 4096 --steps 50 --repeats 2"
+python3 $E --out $OUT/env_exact.json 2>&1 | grep -v -i warp | tail -2
+[ -d _base ] && (cd _base && PYTHONPATH=/tmp/site:$PWD python3 $E --out $OUT/env_base.json 2>&1 | grep -v -i warp | tail -2)
 ls $OUT

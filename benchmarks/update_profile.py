@@ -1,8 +1,9 @@
 """Where a DDPG gradient update's time goes (issue 10, item 6: updates/s at batch 4096).
 
-Times ``DDPG.update`` alone (the paper's modular actor and critic, no env, no replay):
-``--updates`` updates scanned in one compiled call on one fixed random batch, median of
-``--repeats`` calls, compile excluded.
+Times the gradient updates alone (the paper's modular actor and critic, no env, no
+replay): ``--updates`` updates of ``DDPG.update_many`` (as the training loop runs them) in
+one compiled call on one fixed random batch, median of ``--repeats`` calls, compile
+excluded.
 
 1. ``--batch`` several sizes: fits ``t(B) = a + b B`` per update, ``a`` the cost that does
    not grow with the batch (kernel launches, optimizer and target updates of every leaf),
@@ -13,13 +14,14 @@ Times ``DDPG.update`` alone (the paper's modular actor and critic, no env, no re
      process-wide ``matmul_precision`` set as ``mjx_posture.train`` sets it;
    - ``tf32``, ``bfloat16``: ``network.precision`` set to it (what the per-sample part
      costs at each precision);
-   - ``flat_opt``: both optimizers on the raveled parameter vector (``optax.flatten``):
-     one Adam kernel instead of one per leaf; freezing masks are not applied to its
-     state, so it is a timing probe only, not a training option.
-3. ``--trace`` records one call of ``base`` at the first batch size with the JAX profiler
-   and reports kernels per update, split into matrix products and the rest.
+   - ``flat``: ``ddpg.flat_updates`` on (parameters, targets and Adam's moments as one
+     vector per network during the updates: a few elementwise kernels per update instead
+     of a few per parameter leaf).
+3. ``--trace`` records one call of ``base`` (and of ``flat`` when it is a variant) at the
+   first batch size with the JAX profiler and reports kernels per update, split into
+   matrix products and the rest.
 
-  python benchmarks/update_profile.py --batch 4096 1024 16384 --variant tf32 bfloat16 flat_opt --trace
+  python benchmarks/update_profile.py --batch 4096 1024 16384 --variant tf32 bfloat16 flat --trace
 """
 
 from __future__ import annotations
@@ -44,7 +46,6 @@ def make_update(cfg, batch_size: int, updates: int, variant: str, anchored: bool
     """(compiled fn, ts, batch, compile s): ``fn(ts, batch)`` runs ``updates`` DDPG updates."""
     import jax
     import jax.numpy as jnp
-    import optax
 
     from mjx_posture import config as C
     from mjx_posture.learn import schedule
@@ -54,10 +55,9 @@ def make_update(cfg, batch_size: int, updates: int, variant: str, anchored: bool
 
     if variant in PRECISION:
         cfg = C.apply_overrides(cfg, [f"network.precision={variant}"])
+    if variant == "flat":
+        cfg = C.apply_overrides(cfg, ["ddpg.flat_updates=true"])
     agent = DDPG(cfg.ddpg, cfg.network, OBS_GROUPS, OBS_SIZE, ACTION_SIZE, anchored=anchored)
-    if variant == "flat_opt":
-        agent.actor_tx = optax.flatten(agent.actor_tx)
-        agent.critic_tx = optax.flatten(agent.critic_tx)
     ts = agent.init(jax.random.PRNGKey(0))
     k = jax.random.split(jax.random.PRNGKey(1), 4)
     obs = jax.random.normal(k[0], (batch_size, OBS_SIZE))
@@ -68,11 +68,9 @@ def make_update(cfg, batch_size: int, updates: int, variant: str, anchored: bool
     spec = schedule.StageSpec.from_config(cfg.stages[0])
 
     def run(ts, batch):
-        def one(ts, i):
-            active = schedule.active_policy(spec, i, cfg.network.num_policies)
-            return agent.update(ts, batch, spec, active)[0], None
-
-        return jax.lax.scan(one, ts, jnp.arange(updates))[0]
+        actives = schedule.active_policy(spec, jnp.arange(updates), cfg.network.num_policies)
+        batches = jax.tree_util.tree_map(lambda x: jnp.broadcast_to(x, (updates,) + x.shape), batch)
+        return agent.update_many(ts, batches, spec, actives)[0]
 
     t0 = time.perf_counter()
     fn = jax.jit(run).lower(ts, batch).compile()
@@ -95,10 +93,10 @@ def time_update(cfg, batch_size, updates, repeats, variant, anchored) -> dict:
                 updates_per_s=updates / t)
 
 
-def trace_update(cfg, batch_size, updates, anchored) -> dict:
+def trace_update(cfg, batch_size, updates, anchored, variant="base") -> dict:
     from profile_step import device_kernels
 
-    fn, ts, batch, _ = make_update(cfg, batch_size, updates, "base", anchored)
+    fn, ts, batch, _ = make_update(cfg, batch_size, updates, variant, anchored)
     fn(ts, batch)
     out = device_kernels(fn, ts, batch, top=15)
     per = out.pop("per_kernel", {})
@@ -107,7 +105,7 @@ def trace_update(cfg, batch_size, updates, anchored) -> dict:
                  matmul_ms_per_update=sum(v["total_ms"] for v in gemm.values()) / updates,
                  other_kernels_per_update=sum(v["count"] for k, v in per.items() if k not in gemm) / updates,
                  other_ms_per_update=sum(v["total_ms"] for k, v in per.items() if k not in gemm) / updates)
-    return dict(batch_size=batch_size, updates=updates, **out, **split,
+    return dict(variant=variant, batch_size=batch_size, updates=updates, **out, **split,
                 kernels_per_update=out.get("kernels", 0) / updates,
                 wall_ms_per_update=1e3 * out.get("wall_s", 0.0) / updates)
 
@@ -122,7 +120,7 @@ def main(argv=None):
     ap.add_argument("--updates", type=int, default=50)
     ap.add_argument("--repeats", type=int, default=3)
     ap.add_argument("--variant", nargs="+", default=["base"],
-                    choices=["base", *PRECISION, "flat_opt"])
+                    choices=["base", *PRECISION, "flat"])
     ap.add_argument("--anchored", action="store_true",
                     help="also run the anchor actor (ddpg.anchor_weight > 0 configs)")
     ap.add_argument("--trace", action="store_true")
@@ -148,9 +146,12 @@ def main(argv=None):
         if v != "base":
             rows.append(time_update(cfg, args.batch[0], args.updates, args.repeats, v, args.anchored))
             print(json.dumps(rows[-1]), flush=True)
-    trace = trace_update(cfg, args.batch[0], 10, args.anchored) if args.trace else None
-    if trace:
-        print(json.dumps(dict(trace=trace), indent=1))
+    trace = None
+    if args.trace:  # the default, and the flat updates when they are a variant
+        trace = [trace_update(cfg, args.batch[0], 10, args.anchored, v)
+                 for v in ["base"] + [v for v in args.variant if v == "flat"]]
+        for t in trace:
+            print(json.dumps(dict(trace=t), indent=1))
     if args.out:
         args.out.parent.mkdir(parents=True, exist_ok=True)
         args.out.write_text(json.dumps(dict(machine=info, config=str(args.config),

@@ -14,6 +14,7 @@ from mjx_posture import OBS_GROUPS, config as C
 from mjx_posture.learn import replay, schedule
 from mjx_posture.config import NetworkConfig, StageConfig
 from mjx_posture.learn.ddpg import DDPG
+from mjx_posture.learn.flat import UpdateState
 from mjx_posture.learn.networks import Critic, ModularActor, num_params
 from mjx_posture.sim.toy_env import PointReach
 from mjx_posture.train import TIMING_FIELDS, Trainer
@@ -212,8 +213,9 @@ def agent_and_batch():
                               jax.random.normal(k[2], (32,)), jax.random.normal(k[3], (32, 169)),
                               (jax.random.uniform(k[4], (32,)) < 0.1).astype(jnp.float32),
                               jnp.ones(32))
-    update = jax.jit(lambda ts, spec: jax.lax.fori_loop(
-        0, 3, lambda i, t: agent.update(t, batch, spec, schedule.active_policy(spec, t.updates, 8))[0], ts))
+    batches = jax.tree_util.tree_map(lambda x: jnp.stack([x] * 3), batch)
+    update = jax.jit(lambda ts, spec: agent.update_many(  # three updates, as training does them
+        ts, batches, spec, schedule.active_policy(spec, jnp.arange(3), 8))[0])
     return agent, ts, update
 
 
@@ -317,6 +319,50 @@ def _tiny_agent_and_batch(anchored=None, **ddpg):
     batch = replay.Transition(jax.random.normal(k[0], (B, n_obs)), jax.random.uniform(k[1], (B, n_act)),
                               jnp.ones(B), jax.random.normal(k[2], (B, n_obs)), jnp.zeros(B), jnp.ones(B))
     return agent, agent.init(jax.random.PRNGKey(0)), batch
+
+
+def test_flat_updates_are_the_tree_updates_in_a_row():
+    """ddpg.flat_updates (parameters, targets and Adam's moments as one vector per network
+    during DDPG.update_many) gives DDPG.update's tree updates one after another, to float32
+    rounding; the tree state goes through the vectors and back exactly, and what a stage
+    freezes stays bit-identical."""
+    opts = dict(twin_critics=True, policy_delay=2, max_grad_norm=1.0)
+    tree, ts0, batch = _tiny_agent_and_batch(**opts)
+    flat, ts0_flat, _ = _tiny_agent_and_batch(flat_updates=True, **opts)
+    assert _same(ts0, ts0_flat)
+    us = UpdateState.of(ts0, flat.actor_layout, flat.critic_layout)
+    assert us.actor.shape == (num_params(ts0.actor),) and us.critic.shape == (num_params(ts0.critic),)
+    assert us.actor_opt[1][0].mu.shape == us.actor.shape  # Adam's moments, one vector too
+    back = us.into(ts0, flat.actor_layout, flat.critic_layout)
+    assert jax.tree_util.tree_structure(back) == jax.tree_util.tree_structure(ts0) and _same(back, ts0)
+
+    spec = schedule.StageSpec.from_config(StageConfig(cycle_policies=True, cycle_every=1))
+    actives = schedule.active_policy(spec, jnp.arange(3), 2)
+    batches = jax.tree_util.tree_map(lambda x: jnp.stack([x] * 3), batch)
+    many = jax.jit(lambda ts, spec: flat.update_many(ts, batches, spec, actives))
+    got, summed = many(ts0, spec)
+    one = jax.jit(lambda ts, active: tree.update(ts, batch, spec, active))
+    ts, metrics = ts0, []
+    for i in range(3):
+        ts, m = one(ts, actives[i])
+        metrics.append(m)
+    assert int(got.updates) == int(ts.updates) == 3
+    for x, y in zip(jax.tree_util.tree_leaves(got), jax.tree_util.tree_leaves(ts)):
+        np.testing.assert_allclose(x, y, rtol=1e-5, atol=1e-6)  # steps of lr = 1e-2
+    for k, v in summed.items():
+        np.testing.assert_allclose(v, sum(m[k] for m in metrics), rtol=1e-5, atol=1e-6)
+    assert _changed(ts0.critic, got.critic) and not _same(ts0.actor, got.actor)
+
+    refine, _ = many(ts0, schedule.StageSpec.from_config(StageConfig(train=("coordinator",))))
+    adam = lambda opt: opt[1][0]  # noqa: E731 (after the gradient clip's empty state)
+    for name in ts0.actor:
+        frozen = name != "coordinator"
+        assert _same(ts0.actor[name], refine.actor[name]) == frozen, name
+        for m in ("mu", "nu"):
+            assert _same(getattr(adam(ts0.actor_opt), m)[name], getattr(adam(refine.actor_opt), m)[name]) == frozen
+    assert _same(ts0.critic, refine.critic)
+    assert _same(adam(ts0.critic_opt).mu, adam(refine.critic_opt).mu)
+    assert _same(adam(ts0.critic_opt).nu, adam(refine.critic_opt).nu)
 
 
 def test_bc_weight_pulls_the_actor_to_the_replay_actions():

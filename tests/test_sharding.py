@@ -27,20 +27,13 @@ def _metrics(path):
         return list(csv.DictReader(f))
 
 
-def test_sharded_training_matches_one_device(tmp_path):
-    # The one-device program is test_learning's (in-place replay check, 2 updates per step).
-    cfg = toy_config(**SHARDED, stages=[dict(name="s1", episodes=150, cycle_policies=True,
-                                             cycle_every=40)])
-    one, four = tmp_path / "one", tmp_path / "four"
-    t1 = Trainer(cfg, one, env=PointReach(), progress=False, devices=1)
-    t1.run(checkpoint_every=100)
-    t4 = Trainer(cfg, four, env=PointReach(), progress=False, devices=4)
-    assert t4.num_devices == 4
-    carry = t4.run(checkpoint_every=100)
-    # The envs and the replay buffer really are split over the devices.
-    assert len(carry.env.obs.sharding.device_set) == 4
-    assert carry.buffer.data.obs.sharding.shard_shape(carry.buffer.data.obs.shape)[2] == 4
-    a, b = _metrics(one), _metrics(four)
+def _config(**ddpg):
+    return toy_config(**dict(SHARDED, ddpg=dict(SHARDED["ddpg"], **ddpg)),
+                      stages=[dict(name="s1", episodes=150, cycle_policies=True, cycle_every=40)])
+
+
+def _same_training(a, b):
+    """Two runs' metrics.csv: the same rows, numbers equal to float32-rounding drift."""
     assert len(a) == len(b) >= 3
     numeric = NUMERIC + tuple(k for k in a[0] if k.startswith("coordinator_share_"))
     for ra, rb in zip(a, b):
@@ -51,6 +44,31 @@ def test_sharded_training_matches_one_device(tmp_path):
                 assert rb[k] == ""
                 continue
             assert float(rb[k]) == pytest.approx(float(ra[k]), rel=2e-3, abs=1e-4), (ra["chunk"], k)
+
+
+@pytest.fixture(scope="module")
+def one_device_run(tmp_path_factory):
+    """The toy run on one device (test_learning's in-place replay program: 2 updates per step)."""
+    out = tmp_path_factory.mktemp("one")
+    Trainer(_config(), out, env=PointReach(), progress=False, devices=1).run(checkpoint_every=100)
+    return _metrics(out)
+
+
+def test_sharded_training_matches_one_device(tmp_path, one_device_run):
+    t4 = Trainer(_config(), tmp_path, env=PointReach(), progress=False, devices=4)
+    assert t4.num_devices == 4
+    carry = t4.run(checkpoint_every=100)
+    # The envs and the replay buffer really are split over the devices.
+    assert len(carry.env.obs.sharding.device_set) == 4
+    assert carry.buffer.data.obs.sharding.shard_shape(carry.buffer.data.obs.shape)[2] == 4
+    _same_training(one_device_run, _metrics(tmp_path))
+
+
+def test_flat_updates_train_like_the_per_leaf_updates(tmp_path, one_device_run):
+    """ddpg.flat_updates changes how the updates are computed, not what the run learns."""
+    Trainer(_config(flat_updates=True), tmp_path, env=PointReach(), progress=False,
+            devices=1).run(checkpoint_every=100)
+    _same_training(one_device_run, _metrics(tmp_path))
 
 
 def test_indivisible_config_fails_clearly(tmp_path):

@@ -2,7 +2,9 @@
 
 :class:`TrainState` holds online and target networks, Adam states and the observation
 normaliser; :class:`DDPG` holds the static parts (networks, optimizers, config) and
-exposes pure functions: ``init``, ``act``, ``update``. Targets bootstrap only through
+exposes pure functions: ``init``, ``explore``, ``update`` and ``update_many`` (the
+training loop's updates in a row; ``ddpg.flat_updates`` runs them on one vector per
+network, :mod:`~mjx_posture.learn.flat`). Targets bootstrap only through
 non-terminal transitions (a time-limit truncation is not terminal).
 
 The paper's DDPG is the default. TD3's three changes (Fujimoto et al. 2018) are options
@@ -26,10 +28,15 @@ import optax
 from flax import struct
 
 from mjx_posture.learn import schedule
-from mjx_posture.config import DDPGConfig, NetworkConfig
+from mjx_posture.learn.flat import UpdateState, layouts
+from mjx_posture.config import PARTS, DDPGConfig, NetworkConfig
 from mjx_posture.learn.networks import Critic, ModularActor
 from mjx_posture.learn.replay import Transition
 from mjx_posture.sweep import HParams
+
+
+# What DDPG.update reports per gradient update.
+METRICS = ("critic_loss", "actor_loss", "q_mean", "bc_mse", "anchor_mse")
 
 
 @struct.dataclass
@@ -72,6 +79,11 @@ class TrainState:
     anchor: dict  # the actor a warm start loaded (ddpg.anchor_weight pulls toward it)
 
 
+def step(params, lr, updates):
+    """``params + lr * updates`` (optax's unit-rate updates; the rate may be traced)."""
+    return optax.apply_updates(params, jax.tree_util.tree_map(lambda u: lr * u, updates))
+
+
 class DDPG:
     """DDPG for an env with ``obs_groups`` (name -> slice) and ``action_size`` in [0, 1]."""
 
@@ -89,6 +101,9 @@ class DDPG:
         self.actor_tx = self._optimizer()
         self.critic_tx = self._optimizer()
         self.hp = HParams.of(cfg)
+        shapes = jax.eval_shape(self._init_params, jax.random.PRNGKey(0))
+        self.actor_shapes, self.critic_shapes = shapes  # the trees' structures, for the masks
+        self.actor_layout, self.critic_layout = layouts(cfg.flat_updates, *shapes)
 
     def _optimizer(self):
         # optax.adam's own chain with the learning rate left out (a unit step): the rate
@@ -101,7 +116,7 @@ class DDPG:
         return adam
 
     # ------------------------------------------------------------------------ init
-    def init(self, key) -> TrainState:
+    def _init_params(self, key):
         ka, kc = jax.random.split(key)
         obs = jnp.zeros((self.obs_size,))
         act = jnp.zeros((self.action_size,))
@@ -110,6 +125,10 @@ class DDPG:
             critic = jax.vmap(lambda k: self.critic.init(k, obs, act)["params"])(jax.random.split(kc))
         else:
             critic = self.critic.init(kc, obs, act)["params"]
+        return actor, critic
+
+    def init(self, key) -> TrainState:
+        actor, critic = self._init_params(key)
         return TrainState(actor, critic, actor, critic, self.actor_tx.init(actor),
                           self.critic_tx.init(critic), Normalizer.create(self.obs_size),
                           jnp.zeros((), jnp.int32), actor)
@@ -162,16 +181,44 @@ class DDPG:
         ``key`` draws the target-policy noise: required when ``target_noise`` > 0. The
         training loop passes one whenever any agent of a sweep smooths its targets; an
         agent whose ``hp.target_noise`` is 0 then adds exactly zero."""
+        us, m = self._step(UpdateState.of(ts, self.actor_layout, self.critic_layout), ts.norm,
+                           ts.anchor, batch, spec, active, key, hp)
+        return us.into(ts, self.actor_layout, self.critic_layout), m
+
+    def update_many(self, ts: TrainState, batches: Transition, spec: schedule.StageSpec, actives,
+                    keys=None, hp: HParams | None = None, prepare=None):
+        """``len(actives)`` updates in a row, as :meth:`update` does them one by one: the
+        batches, active sub-policies and (optional) target-noise keys stacked on a leading
+        axis; ``prepare`` (e.g. a sharding constraint) is applied to each batch. With
+        ``ddpg.flat_updates`` the networks are one vector each from the first update to
+        the last (:mod:`~mjx_posture.learn.flat`). Returns the new state and each metric
+        of :meth:`update` summed over the updates."""
+        prepare = (lambda b: b) if prepare is None else prepare
+
+        def one(c, xs):
+            us, acc = c
+            batch, active, key = xs
+            us, m = self._step(us, ts.norm, ts.anchor, prepare(batch), spec, active, key, hp)
+            return (us, jax.tree_util.tree_map(jnp.add, acc, m)), None
+
+        zero = {k: jnp.zeros(()) for k in METRICS}
+        us = UpdateState.of(ts, self.actor_layout, self.critic_layout)
+        (us, acc), _ = jax.lax.scan(one, (us, zero), (batches, actives, keys))
+        return us.into(ts, self.actor_layout, self.critic_layout), acc
+
+    def _step(self, us: UpdateState, norm: Normalizer, anchor, batch: Transition,
+              spec: schedule.StageSpec, active, key, hp):
         c = self.cfg
         hp = self.hp if hp is None else hp
-        next_a = self.policy(ts.actor_target, ts.norm, batch.next_obs)
+        A, C = self.actor_layout, self.critic_layout
+        next_a = self.policy(A.unravel(us.actor_target), norm, batch.next_obs)
         if key is None and c.target_noise > 0:
             raise ValueError("ddpg.target_noise > 0: update() needs a key for the target noise")
         if key is not None:
             eps = jnp.clip(hp.target_noise * jax.random.normal(key, next_a.shape),
                            -hp.target_noise_clip, hp.target_noise_clip)
             next_a = jnp.clip(next_a + eps, 0.0, 1.0)
-        q_next = self._q_all(ts.critic_target, ts.norm, batch.next_obs, next_a)
+        q_next = self._q_all(C.unravel(us.critic_target), norm, batch.next_obs, next_a)
         if c.twin_critics:
             q_next = jnp.min(q_next, axis=0)
         target = batch.reward * hp.reward_scale + hp.gamma * (1.0 - batch.terminal) * q_next
@@ -180,24 +227,25 @@ class DDPG:
         w = batch.valid / jnp.maximum(jnp.sum(batch.valid), 1.0)
 
         def critic_loss(p):
-            q = self._q_all(p, ts.norm, batch.obs, batch.action)
+            q = self._q_all(C.unravel(p), norm, batch.obs, batch.action)
             loss = jnp.sum(w * (q - target) ** 2)  # summed over twin critics
             return loss, (q[0] if c.twin_critics else q)
 
-        (c_loss, q), c_grad = jax.value_and_grad(critic_loss, has_aux=True)(ts.critic)
-        c_upd, c_opt = self.critic_tx.update(c_grad, ts.critic_opt, ts.critic)
-        c_upd = jax.tree_util.tree_map(lambda u: hp.critic_lr * u, c_upd)
-        c_mask = schedule.critic_mask(ts.critic, spec)
-        critic = schedule.keep_frozen(optax.apply_updates(ts.critic, c_upd), ts.critic, c_mask)
-        critic_opt = schedule.keep_frozen_opt_state(c_opt, ts.critic_opt, c_mask, ts.critic)
+        (c_loss, q), c_grad = jax.value_and_grad(critic_loss, has_aux=True)(us.critic)
+        c_upd, c_opt = self.critic_tx.update(c_grad, us.critic_opt, us.critic)
+        c_on = spec.train[PARTS.index("critic")]
+        c_mask = C.mask(jax.tree_util.tree_map(lambda _: c_on, self.critic_shapes))
+        critic = C.keep_frozen(step(us.critic, hp.critic_lr, c_upd), us.critic, c_mask)
+        critic_opt = C.keep_frozen_opt(c_opt, us.critic_opt, c_mask)
+        critic_tree = C.unravel(critic)
 
         def actor_loss(p):
-            a = self.policy(p, ts.norm, batch.obs)
-            q = self._q(critic, ts.norm, batch.obs, a)
+            a = self.policy(A.unravel(p), norm, batch.obs)
+            q = self._q(critic_tree, norm, batch.obs, a)
             bc = jnp.sum(w * jnp.mean((a - batch.action) ** 2, axis=-1))
             drift = jnp.zeros(())
             if self.anchored:
-                a0 = jax.lax.stop_gradient(self.policy(ts.anchor, ts.norm, batch.obs))
+                a0 = jax.lax.stop_gradient(self.policy(anchor, norm, batch.obs))
                 drift = jnp.sum(w * jnp.mean((a - a0) ** 2, axis=-1))
             # TD3+BC divides Q by its batch magnitude so that the weights mean the same at
             # any reward scale; with both weights 0 the loss is the paper's -Q, unscaled.
@@ -207,23 +255,22 @@ class DDPG:
             loss = -jnp.sum(w * q) * scale + hp.bc_weight * bc + hp.anchor_weight * drift
             return loss, (bc, drift)
 
-        (a_loss, (bc_mse, drift)), a_grad = jax.value_and_grad(actor_loss, has_aux=True)(ts.actor)
-        a_upd, a_opt = self.actor_tx.update(a_grad, ts.actor_opt, ts.actor)
-        a_upd = jax.tree_util.tree_map(lambda u: hp.actor_lr * u, a_upd)
+        (a_loss, (bc_mse, drift)), a_grad = jax.value_and_grad(actor_loss, has_aux=True)(us.actor)
+        a_upd, a_opt = self.actor_tx.update(a_grad, us.actor_opt, us.actor)
         # Delayed policy updates: the actor and the targets move on every policy_delay-th
         # update only (always, at the default 1).
-        delayed = (ts.updates + 1) % hp.policy_delay == 0
-        a_mask = jax.tree_util.tree_map(lambda m: m & delayed, schedule.actor_mask(ts.actor, spec, active))
-        actor = schedule.keep_frozen(optax.apply_updates(ts.actor, a_upd), ts.actor, a_mask)
-        actor_opt = schedule.keep_frozen_opt_state(a_opt, ts.actor_opt, a_mask, ts.actor)
+        delayed = (us.updates + 1) % hp.policy_delay == 0
+        a_mask = A.mask(jax.tree_util.tree_map(lambda m: m & delayed,
+                                               schedule.actor_mask(self.actor_shapes, spec, active)))
+        actor = A.keep_frozen(step(us.actor, hp.actor_lr, a_upd), us.actor, a_mask)
+        actor_opt = A.keep_frozen_opt(a_opt, us.actor_opt, a_mask)
 
         tau = jnp.where(spec.tau > 0, spec.tau, hp.tau)
 
         def soft(t, o):
             return jax.tree_util.tree_map(lambda new, old: jnp.where(delayed, new, old),
                                           optax.incremental_update(o, t, tau), t)
-        new = ts.replace(actor=actor, critic=critic, actor_target=soft(ts.actor_target, actor),
-                         critic_target=soft(ts.critic_target, critic), actor_opt=actor_opt,
-                         critic_opt=critic_opt, updates=ts.updates + 1)
+        new = UpdateState(actor, critic, soft(us.actor_target, actor), soft(us.critic_target, critic),
+                          actor_opt, critic_opt, us.updates + 1)
         return new, dict(critic_loss=c_loss, actor_loss=a_loss, q_mean=jnp.sum(w * q), bc_mse=bc_mse,
                          anchor_mse=drift)

@@ -19,10 +19,6 @@ from __future__ import annotations
 
 from typing import Any, Callable, NamedTuple
 
-# What DDPG.update reports per gradient update, summed over a chunk's updates.
-LOSSES = ("critic_loss", "actor_loss", "q_mean", "bc_mse", "anchor_mse")
-
-
 class Learner(NamedTuple):
     """What :func:`build` returns: the env and the agent, the pure functions to compile
     (one agent's; the trainer vmaps them) and the stage plan they take."""
@@ -53,7 +49,7 @@ def build(cfg, env=None, mesh=None) -> Learner:
     import jax.numpy as jnp
     from mjx_posture.learn import diagnostics, replay, schedule
     from mjx_posture import sweep as sw
-    from mjx_posture.learn.ddpg import DDPG
+    from mjx_posture.learn.ddpg import DDPG, METRICS
     from mjx_posture.sim.env import OBS_GROUPS, make_env
     from mjx_posture.learn.learner_state import Best, LearnerState, Policy
 
@@ -215,20 +211,11 @@ def build(cfg, env=None, mesh=None) -> Learner:
             tgt_keys = jax.random.split(jax.random.fold_in(k_upd, 1), U)
 
         def do_updates(ts):
-            def one(c, xs):
-                ts, i, acc = c
-                batch, k = xs
-                active = schedule.active_policy(spec, carry.stage_updates + i, K)
-                ts, m = agent.update(ts, constrain_batch(batch), spec, active, key=k, hp=hp)
-                return (ts, i + 1, jax.tree_util.tree_map(jnp.add, acc, m)), None
-
-            zero = {k: jnp.zeros(()) for k in LOSSES}
-            (ts, _, acc), _ = jax.lax.scan(one, (ts, jnp.zeros((), jnp.int32), zero),
-                                           (batches, tgt_keys))
-            return ts, acc
+            actives = schedule.active_policy(spec, carry.stage_updates + jnp.arange(U), K)
+            return agent.update_many(ts, batches, spec, actives, tgt_keys, hp, prepare=constrain_batch)
 
         def skip(ts):
-            return ts, {k: jnp.zeros(()) for k in LOSSES}
+            return ts, {k: jnp.zeros(()) for k in METRICS}
 
         ts, losses = jax.lax.cond(can_update, do_updates, skip, ts)
         n_upd = U * can_update.astype(jnp.int32)

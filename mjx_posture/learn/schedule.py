@@ -8,10 +8,10 @@ active sub-policy index are *traced* values: the loop itself ends a stage, start
 next (:func:`stage_over`), and switching stages or cycling the active sub-policy never
 recompiles.
 
-Freezing: optax computes the update for every leaf; afterwards the old parameters
-**and** optimizer-state leaves are kept wherever the mask is off (``jnp.where``), so a
-frozen leaf stays bit-identical (``optax.masked`` alone would pass raw gradients
-through, and would need a static mask).
+Freezing: optax computes the update for every parameter; afterwards the old parameters
+**and** optimizer moments are kept wherever the mask is off (``jnp.where``, in
+:meth:`~mjx_posture.learn.ddpg.DDPG.update`), so a frozen part stays bit-identical
+(``optax.masked`` alone would pass raw gradients through, and would need a static mask).
 """
 
 from __future__ import annotations
@@ -124,11 +124,6 @@ def actor_mask(actor_params, spec: StageSpec, active):
     return out
 
 
-def critic_mask(critic_params, spec: StageSpec):
-    on = spec.train[PARTS.index("critic")]
-    return jax.tree_util.tree_map(lambda _: on, critic_params)
-
-
 def normalizer_trains(spec: StageSpec) -> jax.Array:
     """Whether the observation normaliser's statistics may move in this stage: when the
     stage lists ``normalizer`` (which config validation allows only together with the
@@ -141,22 +136,3 @@ def normalizer_trains(spec: StageSpec) -> jax.Array:
     every frozen part computing exactly the same function.
     """
     return spec.train[PARTS.index("normalizer")]
-
-
-def keep_frozen(new, old, mask):
-    """Select ``new`` where ``mask`` is on, else ``old`` (exactly), leaf by leaf."""
-    return jax.tree_util.tree_map(lambda n, o, m: jnp.where(m, n, o), new, old, mask)
-
-
-def keep_frozen_opt_state(new_state, old_state, mask, params):
-    """Apply :func:`keep_frozen` to every optimizer-state subtree shaped like the params
-    (Adam's moments); scalars such as the step count follow the new state."""
-    pstruct = jax.tree_util.tree_structure(params)
-
-    def is_param_tree(x):
-        return jax.tree_util.tree_structure(x) == pstruct
-
-    def f(n, o):
-        return keep_frozen(n, o, mask) if is_param_tree(n) else n
-
-    return jax.tree_util.tree_map(f, new_state, old_state, is_leaf=is_param_tree)

@@ -1,0 +1,133 @@
+"""How a gradient update holds the networks: as their trees, or one vector per network.
+
+Adam, the freezing masks and the soft target updates are elementwise. On the paper's
+networks (76 actor and 8 critic leaves) they compile to a few small kernels per leaf per
+update (480 fusions and 160 copies per update in the CPU program), where a GPU update is
+expected to be bound by kernel launches rather than arithmetic (BENCHMARKS.md, "Gradient
+updates"). With ``ddpg.flat_updates`` the updates of one
+:meth:`~mjx_posture.learn.ddpg.DDPG.update_many` run on one vector per network
+(parameters, targets and Adam's moments; 248 fusions and 5 copies): each
+elementwise step is one kernel over the vector, the networks read it through one split
+and their gradients come back through one concatenate.
+
+Either way the :class:`~mjx_posture.learn.ddpg.TrainState` between calls is a tree of
+named arrays, so checkpoints and every reader of ``ts.actor`` are unchanged. The two
+layouts compute the same arithmetic and agree to float32 rounding (XLA fuses and orders
+the two programs differently; a test bounds the difference).
+"""
+
+from __future__ import annotations
+
+import math
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import optax
+from flax import struct
+
+
+class TreeLayout:
+    """The networks as their parameter trees (``ddpg.flat_updates: false``)."""
+
+    def __init__(self, params):
+        self.treedef = jax.tree_util.tree_structure(params)
+
+    def ravel(self, tree):
+        return tree
+
+    def unravel(self, x):
+        return x
+
+    def mask(self, mask_tree):
+        """A per-leaf tree of bool scalars in this layout's form."""
+        return mask_tree
+
+    def is_params(self, x) -> bool:
+        return jax.tree_util.tree_structure(x) == self.treedef
+
+    def ravel_opt(self, state):
+        """An optimizer state over the tree as the same optimizer's state in this layout."""
+        return jax.tree_util.tree_map(lambda x: self.ravel(x) if TreeLayout.is_params(self, x) else x,
+                                      state, is_leaf=lambda x: TreeLayout.is_params(self, x))
+
+    def unravel_opt(self, state):
+        return jax.tree_util.tree_map(lambda x: self.unravel(x) if self.is_params(x) else x,
+                                      state, is_leaf=self.is_params)
+
+    def keep_frozen(self, new, old, mask):
+        """``new`` where ``mask`` (this layout's form) is on, else ``old``, exactly."""
+        return jax.tree_util.tree_map(lambda m, n, o: jnp.where(m, n, o), mask, new, old)
+
+    def keep_frozen_opt(self, new_state, old_state, mask):
+        """:meth:`keep_frozen` on every part of an optimizer state shaped like the params
+        (Adam's moments); scalars such as Adam's step count follow the new state."""
+        return jax.tree_util.tree_map(
+            lambda n, o: self.keep_frozen(n, o, mask) if self.is_params(n) else n,
+            new_state, old_state, is_leaf=self.is_params)
+
+
+class Layout(TreeLayout):
+    """The networks as one vector each, leaves in flatten order (``ddpg.flat_updates``)."""
+
+    def __init__(self, params):
+        super().__init__(params)
+        leaves = jax.tree_util.tree_leaves(params)
+        self.shapes = [tuple(x.shape) for x in leaves]
+        self.sizes = [math.prod(s) for s in self.shapes]
+        self.size = sum(self.sizes)
+        self._leaf_of = None  # element -> leaf index, built on first use
+
+    def ravel(self, tree) -> jax.Array:
+        return jnp.concatenate([jnp.ravel(x) for x in jax.tree_util.tree_leaves(tree)])
+
+    def unravel(self, flat: jax.Array):
+        # lax.split, whose transpose is one concatenate (gradients through slices would be
+        # a pad of the whole vector per leaf, summed).
+        parts = jax.lax.split(flat, self.sizes)
+        return jax.tree_util.tree_unflatten(
+            self.treedef, [x.reshape(shape) for x, shape in zip(parts, self.shapes)])
+
+    def mask(self, mask_tree) -> jax.Array:
+        # One gather from the per-leaf table (a concatenate of broadcasts would be a kernel
+        # per leaf).
+        if self._leaf_of is None:
+            dtype = np.uint8 if len(self.sizes) < 256 else np.int32
+            self._leaf_of = np.repeat(np.arange(len(self.sizes), dtype=dtype), self.sizes)
+        return jnp.stack(jax.tree_util.tree_leaves(mask_tree))[self._leaf_of]
+
+    def is_params(self, x) -> bool:
+        return isinstance(x, jax.Array) and x.shape == (self.size,)
+
+
+def layouts(flat: bool, actor_params, critic_params):
+    """(actor layout, critic layout) for parameter trees (or their shapes)."""
+    cls = Layout if flat else TreeLayout
+    return cls(actor_params), cls(critic_params)
+
+
+@struct.dataclass
+class UpdateState:
+    """What a gradient update changes, in a layout's form (see the module doc)."""
+
+    actor: jax.Array
+    critic: jax.Array
+    actor_target: jax.Array
+    critic_target: jax.Array
+    actor_opt: optax.OptState
+    critic_opt: optax.OptState
+    updates: jax.Array
+
+    @staticmethod
+    def of(ts, actor: TreeLayout, critic: TreeLayout) -> "UpdateState":
+        return UpdateState(actor.ravel(ts.actor), critic.ravel(ts.critic), actor.ravel(ts.actor_target),
+                           critic.ravel(ts.critic_target), actor.ravel_opt(ts.actor_opt),
+                           critic.ravel_opt(ts.critic_opt), ts.updates)
+
+    def into(self, ts, actor: TreeLayout, critic: TreeLayout):
+        """``ts`` with this state's networks, targets, moments and count, as trees."""
+        return ts.replace(actor=actor.unravel(self.actor), critic=critic.unravel(self.critic),
+                          actor_target=actor.unravel(self.actor_target),
+                          critic_target=critic.unravel(self.critic_target),
+                          actor_opt=actor.unravel_opt(self.actor_opt),
+                          critic_opt=critic.unravel_opt(self.critic_opt), updates=self.updates)
