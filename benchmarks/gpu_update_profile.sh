@@ -7,15 +7,16 @@
 #     and flat probes);
 #  3. the env step with its physics traced at float32 against the code before the pinning
 #     (_base/, optional), which took the caller's default precision.
-# Repo root, cp312 wheels in .whl/, OUT set.
+# QUICK=1 keeps steps 1 (per leaf and flat) and 3 only (~5 min). Repo root, cp312 wheels
+# in .whl/, OUT set.
 . benchmarks/gpu_setup.sh || exit
 T="benchmarks/train_throughput.py --config configs/iterative.yaml --chunk-steps 10 --repeats 2 --envs 512"
 T="$T --set ddpg.batch_size=4096 --set ddpg.updates_per_step=32"
 python3 $T --out $OUT/train_b4096_tree.json 2>&1 | grep -v -i warp | tail -1
 python3 $T --set ddpg.flat_updates=true --out $OUT/train_b4096_flat.json 2>&1 | grep -v -i warp | tail -1
-python3 $T --set ddpg.flat_updates=true --set network.precision=bfloat16 \
+[ -n "$QUICK" ] || python3 $T --set ddpg.flat_updates=true --set network.precision=bfloat16 \
   --out $OUT/train_b4096_flat_bfloat16.json 2>&1 | grep -v -i warp | tail -1
-python3 benchmarks/update_profile.py --batch 4096 1024 16384 --updates 50 --repeats 3 \
+[ -n "$QUICK" ] || python3 benchmarks/update_profile.py --batch 4096 1024 16384 --updates 50 --repeats 3 \
   --variant flat tf32 bfloat16 --trace --out $OUT/update_profile.json 2>&1 | grep -v -i warp \
   | grep -E '^\{"(variant|fit)|_per_update|busy_fraction|"name"' | head -40
 E="benchmarks/env_throughput.py --backend mjx --batch 4096 --steps 50 --repeats 2"
