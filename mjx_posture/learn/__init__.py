@@ -3,7 +3,8 @@
 DDPG, from the parts up:
 
 - :mod:`.networks` (actor and critic), :mod:`.replay` (the device-side buffer),
-  :mod:`.schedule` (stages as data, freezing as masks), :mod:`.ddpg` (the masked update);
+  :mod:`.schedule` (stages as data, freezing as masks), :mod:`.ddpg` (the masked update)
+  and :mod:`.flat` (how an update holds the networks: trees, or one vector each);
 - :mod:`.learner_state` (the whole state as one named pytree) and :mod:`.learner` (one
   compiled chunk of training, the stage machine inside it);
 - :mod:`.diagnostics` (what ``metrics.csv`` reports of a chunk);
