@@ -77,6 +77,18 @@ def make_update(cfg, batch_size: int, updates: int, variant: str, anchored: bool
     return fn, ts, batch, time.perf_counter() - t0
 
 
+def loop_body_ops(fn) -> dict:
+    """Fusions, copies and dots in the compiled update loop's body (the non-entry
+    computation with the most fusions): what one update launches, before the backend's
+    own kernel count (``--trace``)."""
+    import re
+
+    comps = re.split(r"\n(?=\S)", fn.as_text())
+    body = max((c for c in comps if not c.startswith("ENTRY")), key=lambda c: c.count(" fusion("))
+    count = lambda op: len(re.findall(rf"= \S+ {op}\(", body))  # noqa: E731
+    return dict(body_fusions=count("fusion"), body_copies=count("copy"), body_dots=count("dot"))
+
+
 def time_update(cfg, batch_size, updates, repeats, variant, anchored) -> dict:
     import jax
 
@@ -90,7 +102,7 @@ def time_update(cfg, batch_size, updates, repeats, variant, anchored) -> dict:
     t = statistics.median(times)
     return dict(variant=variant, batch_size=batch_size, anchored=anchored, updates=updates,
                 compile_s=compile_s, seconds=t, ms_per_update=1e3 * t / updates,
-                updates_per_s=updates / t)
+                updates_per_s=updates / t, **loop_body_ops(fn))
 
 
 def trace_update(cfg, batch_size, updates, anchored, variant="base") -> dict:
@@ -149,7 +161,7 @@ def main(argv=None):
     trace = None
     if args.trace:  # the default, and the flat updates when they are a variant
         trace = [trace_update(cfg, args.batch[0], 10, args.anchored, v)
-                 for v in ["base"] + [v for v in args.variant if v == "flat"]]
+                 for v in ["base"] + (["flat"] if "flat" in args.variant else [])]
         for t in trace:
             print(json.dumps(dict(trace=t), indent=1))
     if args.out:

@@ -102,7 +102,7 @@ class DDPG:
         self.critic_tx = self._optimizer()
         self.hp = HParams.of(cfg)
         shapes = jax.eval_shape(self._init_params, jax.random.PRNGKey(0))
-        self.actor_shapes, self.critic_shapes = shapes  # the trees' structures, for the masks
+        self.actor_shapes = shapes[0]  # the actor tree's structure, for its masks
         self.actor_layout, self.critic_layout = layouts(cfg.flat_updates, *shapes)
 
     def _optimizer(self):
@@ -233,8 +233,7 @@ class DDPG:
 
         (c_loss, q), c_grad = jax.value_and_grad(critic_loss, has_aux=True)(us.critic)
         c_upd, c_opt = self.critic_tx.update(c_grad, us.critic_opt, us.critic)
-        c_on = spec.train[PARTS.index("critic")]
-        c_mask = C.mask(jax.tree_util.tree_map(lambda _: c_on, self.critic_shapes))
+        c_mask = C.uniform_mask(spec.train[PARTS.index("critic")])
         critic = C.keep_frozen(step(us.critic, hp.critic_lr, c_upd), us.critic, c_mask)
         critic_opt = C.keep_frozen_opt(c_opt, us.critic_opt, c_mask)
         critic_tree = C.unravel(critic)

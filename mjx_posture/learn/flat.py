@@ -2,11 +2,11 @@
 
 Adam, the freezing masks and the soft target updates are elementwise. On the paper's
 networks (76 actor and 8 critic leaves) they compile to a few small kernels per leaf per
-update (480 fusions and 160 copies per update in the CPU program), where a GPU update is
+update (482 fusions and 160 copies per update in the CPU program), where a GPU update is
 expected to be bound by kernel launches rather than arithmetic (BENCHMARKS.md, "Gradient
 updates"). With ``ddpg.flat_updates`` the updates of one
 :meth:`~mjx_posture.learn.ddpg.DDPG.update_many` run on one vector per network
-(parameters, targets and Adam's moments; 248 fusions and 5 copies): each
+(parameters, targets and Adam's moments; 249 fusions and 3 copies): each
 elementwise step is one kernel over the vector, the networks read it through one split
 and their gradients come back through one concatenate.
 
@@ -43,13 +43,21 @@ class TreeLayout:
         """A per-leaf tree of bool scalars in this layout's form."""
         return mask_tree
 
-    def is_params(self, x) -> bool:
+    def uniform_mask(self, on):
+        """``on`` (a bool scalar) for every parameter, in this layout's form."""
+        return jax.tree_util.tree_unflatten(self.treedef, [on] * self.treedef.num_leaves)
+
+    def is_tree(self, x) -> bool:
         return jax.tree_util.tree_structure(x) == self.treedef
+
+    def is_params(self, x) -> bool:
+        """Whether ``x`` is a parameter-shaped part of a state in this layout's form."""
+        return self.is_tree(x)
 
     def ravel_opt(self, state):
         """An optimizer state over the tree as the same optimizer's state in this layout."""
-        return jax.tree_util.tree_map(lambda x: self.ravel(x) if TreeLayout.is_params(self, x) else x,
-                                      state, is_leaf=lambda x: TreeLayout.is_params(self, x))
+        return jax.tree_util.tree_map(lambda x: self.ravel(x) if self.is_tree(x) else x,
+                                      state, is_leaf=self.is_tree)
 
     def unravel_opt(self, state):
         return jax.tree_util.tree_map(lambda x: self.unravel(x) if self.is_params(x) else x,
@@ -76,7 +84,10 @@ class Layout(TreeLayout):
         self.shapes = [tuple(x.shape) for x in leaves]
         self.sizes = [math.prod(s) for s in self.shapes]
         self.size = sum(self.sizes)
-        self._leaf_of = None  # element -> leaf index, built on first use
+        # element -> leaf index, for the masks: one gather from the per-leaf table (a
+        # concatenate of broadcasts would be a kernel per leaf)
+        dtype = np.uint8 if len(self.sizes) < 256 else np.int32
+        self._leaf_of = np.repeat(np.arange(len(self.sizes), dtype=dtype), self.sizes)
 
     def ravel(self, tree) -> jax.Array:
         return jnp.concatenate([jnp.ravel(x) for x in jax.tree_util.tree_leaves(tree)])
@@ -89,12 +100,10 @@ class Layout(TreeLayout):
             self.treedef, [x.reshape(shape) for x, shape in zip(parts, self.shapes)])
 
     def mask(self, mask_tree) -> jax.Array:
-        # One gather from the per-leaf table (a concatenate of broadcasts would be a kernel
-        # per leaf).
-        if self._leaf_of is None:
-            dtype = np.uint8 if len(self.sizes) < 256 else np.int32
-            self._leaf_of = np.repeat(np.arange(len(self.sizes), dtype=dtype), self.sizes)
         return jnp.stack(jax.tree_util.tree_leaves(mask_tree))[self._leaf_of]
+
+    def uniform_mask(self, on):
+        return on  # broadcast by jnp.where
 
     def is_params(self, x) -> bool:
         return isinstance(x, jax.Array) and x.shape == (self.size,)
