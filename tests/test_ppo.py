@@ -54,7 +54,7 @@ def test_ppo_config_errors_name_the_key(tmp_path):
         ppo.load_config("default", ["ppo.num_env=4"])
     with pytest.raises(SystemExit, match="expected SECTION.KEY=VALUE"):
         ppo.load_config("default", ["num_envs=4"])
-    with pytest.raises(SystemExit, match="built-in PPO configs: default"):
+    with pytest.raises(SystemExit, match="built-in PPO configs: actor_from_clone, default"):
         ppo.load_config("nope")
     with pytest.raises(SystemExit, match="--resume: no ppo_params.pkl"):
         ppo.main(["--out", str(tmp_path / "none"), "--resume"])
@@ -78,3 +78,101 @@ def test_brax_wrapper_maps_actions_and_counts_endings():
     ep = s.info["episode_metrics"]
     np.testing.assert_allclose(np.asarray(ep["standing_s"]), 0.03, atol=1e-6)
     assert np.all(np.asarray(ep["broken"]) == 0) and np.all(np.asarray(ep["fell"]) == 0)
+
+
+# --- the paper's actor as PPO's policy (mjx_posture.learn.ppo_actor) --------------------
+
+def _actor_config(tmp_path, **actor):
+    import yaml
+
+    cfg = dict(env=dict(drop_height=0.0), network=dict(value_hidden_layer_sizes=[16]),
+               ppo=dict(num_timesteps=80, num_envs=8, episode_length=10, unroll_length=5, batch_size=8,
+                        num_minibatches=1, num_updates_per_batch=1, num_evals=1, num_eval_envs=4,
+                        normalize_observations=False, learning_rate=1e-3),
+               actor=dict(init_from="pretrained:clone_es", **actor))
+    path = tmp_path / "ppo_actor.yaml"
+    path.write_text(yaml.safe_dump(cfg))
+    return str(path)
+
+
+@pytest.fixture(scope="module")
+def clone_start():
+    from mjx_posture.learn import ppo_actor
+
+    return ppo_actor.start(ppo_actor.ActorSpec(), 0)
+
+
+def test_papers_actor_policy_stops_the_gradient_of_what_it_does_not_train(clone_start):
+    """Brax's PPO loss reaches the policy only through its network's apply: the gradient
+    of the log-likelihood of fixed actions is zero on every leaf the actor section leaves
+    out (the normaliser included), and on the whole policy during the value warm-up."""
+    from brax.training.distribution import NormalDistribution
+
+    from mjx_posture.learn import ppo_actor, treepaths
+    from mjx_posture.learn.ddpg import Normalizer
+
+    net, start = clone_start
+    obs = jax.random.normal(jax.random.PRNGKey(1), (4, 169)) * 0.1
+    act = jax.random.uniform(jax.random.PRNGKey(2), (4, 22), minval=-1.0, maxval=1.0)
+    dist = NormalDistribution(22)
+
+    def grads(frozen_policy, **actor):
+        spec = ppo_actor.ActorSpec(**actor)
+        nets = ppo_actor.make_factory(spec, net, start, {}, frozen_policy)(169, 22, lambda o, p: o)
+        loss = lambda p: -dist.log_prob(nets.policy_network.apply(None, p, obs), act).sum()  # noqa: E731
+        return {treepaths.join(k): float(jnp.abs(v).max()) for k, v in treepaths.flatten(jax.grad(loss)(start)).items()}
+
+    g = grads(False, train=("coordinator",))
+    assert all(v > 0 for k, v in g.items() if k.startswith("actor/coordinator/")), g
+    assert all(v > 0 for k, v in g.items() if k == "log_std")
+    assert all(v == 0 for k, v in g.items() if k.startswith(("norm/", "actor/policy_", "actor/observer_", "actor/ptanh")))
+    assert all(v == 0 for v in grads(True).values())
+    assert grads(False, learn_std=False)["log_std"] == 0
+    # The deterministic action is the actor's own excitation, in Brax's [-1, 1].
+    nets = ppo_actor.make_factory(ppo_actor.ActorSpec(), net, start, {})(169, 22, lambda o, p: o)
+    loc, scale = nets.policy_network.apply(None, start, obs)
+    from mjx_posture.learn.checkpoint import load_policy_source
+
+    agent = load_policy_source("pretrained:clone_es")[0]
+    u = agent.policy(start["actor"], Normalizer(**start["norm"]), obs)
+    np.testing.assert_allclose(np.asarray(loc), 2 * np.asarray(u) - 1, atol=1e-6)
+    np.testing.assert_allclose(np.asarray(scale), 2 * 0.04, rtol=1e-5)
+
+
+def test_ppo_on_the_papers_actor_warms_up_the_value_then_trains_what_it_names(tmp_path, clone_start):
+    from mjx_posture.learn import treepaths
+    from mjx_posture.learn.ddpg import Normalizer
+
+    out = tmp_path / "ppo_actor"
+    cfg = _actor_config(tmp_path, train=["coordinator"], value_warmup_steps=40)
+    assert ppo.main(["--config", cfg, "--out", str(out)]) == 0
+    rows = list(csv.DictReader((out / "progress.csv").open()))
+    # one evaluation per call: after the warm-up (40 steps, a whole epoch) and at the end
+    assert [int(r["env_steps"]) for r in rows] == [40, 80]
+    assert all(float(r["episode_broken"]) == 0 for r in rows)
+    policy, params, meta = ppo.load_policy(out)
+    assert meta["actor_network"]["num_policies"] == 8
+    start, saved = treepaths.flatten(clone_start[1]), treepaths.flatten(params[1])
+    moved = sorted(treepaths.join(k) for k in start if not np.array_equal(np.asarray(start[k]), np.asarray(saved[k])))
+    assert moved and all(k.startswith(("actor/coordinator/", "log_std")) for k in moved), moved
+    # evaluate's view of the run: the deterministic policy is the trained actor's output
+    from mjx_posture.learn.checkpoint import load_policy_source
+
+    obs = jax.random.normal(jax.random.PRNGKey(3), (3, 169)) * 0.1
+    agent = load_policy_source("pretrained:clone_es")[0]
+    np.testing.assert_allclose(np.asarray(policy.policy(params, None, obs)),
+                               np.asarray(agent.policy(params[1]["actor"], Normalizer(**params[1]["norm"]), obs)),
+                               atol=1e-6)
+
+
+def test_ppo_actor_config_errors_name_the_field(tmp_path):
+    with pytest.raises(SystemExit, match=r"'actor': unknown key\(s\) \['trian'\]; allowed: init_from, train"):
+        ppo.load_config(_actor_config(tmp_path), ["actor.trian=[coordinator]"])
+    with pytest.raises(SystemExit, match="ppo.normalize_observations: must be false with actor.init_from"):
+        ppo.load_config(_actor_config(tmp_path), ["ppo.normalize_observations=true"])
+    with pytest.raises(SystemExit, match=r"'network': \['policy_hidden_layer_sizes'\] do not apply"):
+        ppo.load_config(_actor_config(tmp_path), ["network.policy_hidden_layer_sizes=[8]"])
+    with pytest.raises(SystemExit, match=r"actor.init_std: 0; allowed: a number in \(0.001, 1\]"):
+        ppo.load_config(_actor_config(tmp_path), ["actor.init_std=0"])
+    with pytest.raises(SystemExit, match=r"'actor': train: \['legs'\] names no actor parameters; allowed: observers"):
+        ppo.main(["--config", _actor_config(tmp_path, train=["legs"]), "--out", str(tmp_path / "bad")])

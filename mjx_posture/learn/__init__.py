@@ -14,5 +14,6 @@ DDPG, from the parts up:
 
 The other learners: :mod:`.controllers` (hand-structured feedback) tuned by :mod:`.es`;
 :mod:`.imitation` (DAgger into the modular actor, DDPG's warm start); :mod:`.ppo` on
-:mod:`.brax_env` (the optional ``brax`` extra).
+:mod:`.brax_env` (the optional ``brax`` extra), with Brax's MLP policy or the paper's actor
+(:mod:`.ppo_actor`).
 """

@@ -5,10 +5,11 @@
 
 A peer learner for our DDPG: ``brax.training.agents.ppo.train`` on
 :class:`mjx_posture.learn.brax_env.BraxPostureEnv`, with the paper's reward and observation.
-The config (YAML; ``configs/ppo/default.yaml`` is the GPU recipe) has three sections: ``env``
-(:func:`mjx_posture.sim.env.make_env` overrides), ``network`` (arguments of Brax's
-``make_ppo_networks``) and ``ppo`` (arguments of ``ppo.train``); an unknown key is an
-error naming the allowed ones.
+The config (YAML; ``configs/ppo/default.yaml`` is the GPU recipe) has up to four sections:
+``env`` (:func:`mjx_posture.sim.env.make_env` overrides), ``network`` (arguments of Brax's
+``make_ppo_networks``), ``ppo`` (arguments of ``ppo.train``) and ``actor``, which makes the
+policy the paper's modular actor (:mod:`mjx_posture.learn.ppo_actor`,
+``configs/ppo/actor_from_clone.yaml``); an unknown key is an error naming the allowed ones.
 
 Outputs in ``--out``: ``ppo.json`` (the resolved config and seed), ``progress.csv``
 (Brax's evaluation at each of ``num_evals`` points: return, standing seconds, falls and
@@ -35,7 +36,7 @@ import yaml
 
 from mjx_posture.csvlog import CsvLog
 
-SECTIONS = ("env", "network", "ppo")
+SECTIONS = ("env", "network", "ppo", "actor")
 CSV_FIELDS = ("env_steps", "wall_s", "episode_reward", "episode_standing_s", "episode_fell",
               "episode_broken", "episode_length", "sps")
 PARAMS = "ppo_params.pkl"
@@ -112,12 +113,20 @@ def load_config(path, overrides=()) -> dict:
     ppo_train, ppo_networks = _brax()
     from mjx_posture.config import EnvConfig
 
-    allowed = dict(env=set(EnvConfig.__dataclass_fields__),
+    from mjx_posture.learn import ppo_actor
+
+    allowed = dict(env=set(EnvConfig.__dataclass_fields__), actor=set(ppo_actor.KEYS),
                    network=set(inspect.signature(ppo_networks.make_ppo_networks).parameters)
                    - {"observation_size", "action_size", "preprocess_observations_fn"},
                    ppo=set(inspect.signature(ppo_train.train).parameters)
                    - {"environment", "network_factory", "progress_fn", "policy_params_fn",
                       "seed", "restore_params", "eval_env"})
+    try:
+        spec = ppo_actor.spec_of(cfg["actor"])
+        if spec is not None:
+            ppo_actor.check_config(spec, cfg["network"], cfg["ppo"])
+    except ValueError as e:
+        raise SystemExit(str(e)) from None
     for s in SECTIONS:
         bad = sorted(set(cfg[s]) - allowed[s])
         if bad:
@@ -140,8 +149,9 @@ def network_factory(network: dict):
     return functools.partial(ppo_networks.make_ppo_networks, **kw)
 
 
-def make_networks(cfg: dict):
-    """The PPO networks of a resolved config, as ``ppo.train`` built them."""
+def make_networks(cfg: dict, actor=None):
+    """The PPO networks of a resolved config, as ``ppo.train`` built them; a config with
+    an ``actor`` section needs ``actor`` = (NetworkConfig, policy parameters)."""
     from brax.training import types
     from brax.training.acme import running_statistics
 
@@ -150,17 +160,29 @@ def make_networks(cfg: dict):
 
     pre = (running_statistics.normalize if cfg["ppo"].get("normalize_observations", False)
            else types.identity_observation_preprocessor)
-    return network_factory(cfg["network"])(OBS_SIZE, ACTION_SIZE, preprocess_observations_fn=pre)
+    return factory_of(cfg, actor)(OBS_SIZE, ACTION_SIZE, preprocess_observations_fn=pre)
+
+
+def factory_of(cfg: dict, actor=None, frozen_policy: bool = False):
+    """``ppo.train``'s ``network_factory`` for a config: Brax's MLPs, or the paper's actor
+    (:mod:`mjx_posture.learn.ppo_actor`) where the config has an ``actor`` section."""
+    from mjx_posture.learn import ppo_actor
+
+    spec = ppo_actor.spec_of(cfg.get("actor"))
+    if spec is None:
+        return network_factory(cfg["network"])
+    net_cfg, params = actor
+    return ppo_actor.make_factory(spec, net_cfg, params, cfg["network"], frozen_policy)
 
 
 class BraxPolicy:
     """A trained PPO policy behind the agents' interface ``policy(params, norm, obs)``
-    (deterministic: the mode of the tanh-normal), so :class:`Evaluator` runs it. Its
+    (deterministic: the mode of its action distribution), so :class:`Evaluator` runs it. Its
     params are Brax's (normaliser, policy) pair; ``norm`` is ignored."""
 
-    def __init__(self, cfg: dict):
+    def __init__(self, cfg: dict, actor=None):
         _, ppo_networks = _brax()
-        self.make_policy = ppo_networks.make_inference_fn(make_networks(cfg))
+        self.make_policy = ppo_networks.make_inference_fn(make_networks(cfg, actor))
 
     def policy(self, params, norm, obs, details: bool = False):
         import jax
@@ -184,7 +206,12 @@ def load_policy(run: Path):
     meta = json.loads((Path(run) / "ppo.json").read_text())
     with (Path(run) / PARAMS).open("rb") as f:
         saved = pickle.load(f)
-    return BraxPolicy(meta["config"]), tuple(saved["params"][:2]), meta
+    actor = None
+    if "actor_network" in meta:  # the paper's actor (ppo_actor): its parameters are the policy's
+        from mjx_posture.learn.ppo_actor import network_config
+
+        actor = (network_config(meta["actor_network"]), saved["params"][1])
+    return BraxPolicy(meta["config"], actor), tuple(saved["params"][:2]), meta
 
 
 def _save_params(out: Path, params, step: int):
@@ -235,12 +262,27 @@ def main(argv=None):
         env = BraxPostureEnv(**cfg["env"])
     except (ConfigError, TypeError, ValueError) as e:
         raise SystemExit(f"config section 'env': {e}") from None
-    (out / "ppo.json").write_text(json.dumps(dict(config=cfg, seed=args.seed), indent=1))
+    from mjx_posture.learn import ppo_actor
+
+    spec, actor, meta = ppo_actor.spec_of(cfg["actor"]), None, dict(config=cfg, seed=args.seed)
+    if spec is not None:
+        from mjx_posture.config_io import to_dict
+        from mjx_posture.learn.checkpoint import CheckpointError
+
+        try:
+            actor = ppo_actor.start(spec, args.seed)
+        except (CheckpointError, ValueError) as e:
+            raise SystemExit(f"config section 'actor': {e}") from None
+        meta["actor_network"] = to_dict(actor[0])
+    (out / "ppo.json").write_text(json.dumps(meta, indent=1))
     log = CsvLog(out / "progress.csv", CSV_FIELDS).start(resume=args.resume)
     t0 = time.perf_counter()
 
     def progress(step, metrics):
-        row = dict(env_steps=done_steps + int(step), wall_s=round(time.perf_counter() - t0, 2),
+        last[0] = max(last[0], int(step))
+        if int(step) == 0 and base[0] > 0:
+            return  # the policy of the row already logged at base (a resume, or the warm-up's end)
+        row = dict(env_steps=base[0] + int(step), wall_s=round(time.perf_counter() - t0, 2),
                    episode_reward=float(metrics.get("eval/episode_reward", float("nan"))),
                    episode_standing_s=float(metrics.get("eval/episode_standing_s", float("nan"))),
                    episode_fell=float(metrics.get("eval/episode_fell", float("nan"))),
@@ -255,15 +297,28 @@ def main(argv=None):
                   file=sys.stderr)
 
     def keep(step, make_policy, params):
-        _save_params(out, params, done_steps + int(step))
+        last[0] = max(last[0], int(step))
+        _save_params(out, params, base[0] + int(step))
 
-    kw = dict(cfg["ppo"])
-    kw["num_timesteps"] = total - done_steps
-    with _brax_on_new_jax():
-        _, params, _ = ppo_train.train(
-            environment=env, network_factory=network_factory(cfg["network"]), progress_fn=progress,
-            policy_params_fn=keep, seed=args.seed, restore_params=restore, **kw)
-    _save_params(out, params, done_steps + kw["num_timesteps"])
+    # A value warm-up is a first call with the policy's gradient stopped; the second goes
+    # on from its parameters (Brax rounds each call's steps up to whole training epochs).
+    warmup = spec.value_warmup_steps if spec is not None else 0
+    params = restore
+    for end, frozen in ([(warmup, True)] if warmup else []) + [(total, False)]:
+        if done_steps >= end:
+            continue
+        base, last = [done_steps], [0]
+        print(f"ppo: {'value warm-up (the actor fixed)' if frozen else 'training'} from {done_steps} "
+              f"to {end} env steps", file=sys.stderr, flush=True)
+        kw = dict(cfg["ppo"], num_timesteps=end - done_steps)
+        if frozen:  # the warm-up's policy is the start's: one evaluation, at its end, says enough
+            kw["num_evals"] = min(int(kw.get("num_evals", 1)), 1)
+        with _brax_on_new_jax():
+            _, params, _ = ppo_train.train(
+                environment=env, network_factory=factory_of(cfg, actor, frozen), progress_fn=progress,
+                policy_params_fn=keep, seed=args.seed, restore_params=params, **kw)
+        done_steps += max(last[0], end - done_steps)
+        _save_params(out, params, done_steps)
     return 0
 
 
