@@ -10,7 +10,7 @@ exploration is a Gaussian around it with one learned standard deviation per musc
 in excitation units. The value network is Brax's MLP.
 
     actor:
-      init_from: pretrained:clone_es   # or RUN_DIR:CHECKPOINT, or '' for a fresh actor
+      init_from: pretrained:clone_es   # or RUN_DIR:CHECKPOINT (its first seed), or '' (fresh)
       train: [observers, policies, coordinator, ptanh]   # as es --train names them
       init_std: 0.04                   # exploration, excitation units (DDPG's noise_sigma)
       learn_std: true
