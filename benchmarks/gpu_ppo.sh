@@ -2,7 +2,9 @@
 # GPU: Brax PPO on the standing task (issue 11, item 3), then the paper's drop protocol on
 # its deterministic policy. Repo root, cp312 wheels (plus brax, jaxopt, ml_collections,
 # tensorboardX) in .whl/, OUT set.
-#   bash benchmarks/gpu_ppo.sh RUN_DIR [--set SECTION.KEY=VALUE ...]
+#   bash benchmarks/gpu_ppo.sh RUN_DIR [--config NAME] [--set SECTION.KEY=VALUE ...]
+# e.g. PPO_TIMEOUT=480 bash benchmarks/gpu_ppo.sh runs/ppo_actor --config actor_from_clone
+# (the paper's actor from the clone, mjx_posture.learn.ppo_actor).
 RUN=${1:-runs/ppo_gpu}; shift
 . benchmarks/gpu_setup.sh || exit
 RESUME=""; [ -f "$RUN/ppo_params.pkl" ] && RESUME=--resume
