@@ -139,22 +139,30 @@ def test_papers_actor_policy_stops_the_gradient_of_what_it_does_not_train(clone_
     np.testing.assert_allclose(np.asarray(scale), 2 * 0.04, rtol=1e-5)
 
 
-def test_ppo_on_the_papers_actor_warms_up_the_value_then_trains_what_it_names(tmp_path, clone_start):
+def test_ppo_on_the_papers_actor_warms_up_the_value_then_resumes_training_what_it_names(tmp_path, clone_start):
     from mjx_posture.learn import treepaths
     from mjx_posture.learn.ddpg import Normalizer
 
     out = tmp_path / "ppo_actor"
     cfg = _actor_config(tmp_path, train=["coordinator"], value_warmup_steps=40)
-    assert ppo.main(["--config", cfg, "--out", str(out)]) == 0
+    start = treepaths.flatten(clone_start[1])
+
+    def moved():
+        saved = treepaths.flatten(ppo.load_policy(out)[1][1])
+        return sorted(treepaths.join(k) for k in start if not np.array_equal(np.asarray(start[k]), np.asarray(saved[k])))
+
+    # A budget that ends with the warm-up (40 steps, one epoch): the policy is the clone's, bit for bit.
+    assert ppo.main(["--config", cfg, "--out", str(out), "--set", "ppo.num_timesteps=40"]) == 0
+    assert moved() == []
+    # Resumed with a larger budget, it goes on in the training phase, which moves only what it names.
+    assert ppo.main(["--config", cfg, "--out", str(out), "--set", "ppo.num_timesteps=80", "--resume"]) == 0
     rows = list(csv.DictReader((out / "progress.csv").open()))
-    # one evaluation per call: after the warm-up (40 steps, a whole epoch) and at the end
-    assert [int(r["env_steps"]) for r in rows] == [40, 80]
+    assert [int(r["env_steps"]) for r in rows] == [40, 80]  # one evaluation per call, no repeat
     assert all(float(r["episode_broken"]) == 0 for r in rows)
+    changed = moved()
+    assert changed and all(k.startswith(("actor/coordinator/", "log_std")) for k in changed), changed
     policy, params, meta = ppo.load_policy(out)
     assert meta["actor_network"]["num_policies"] == 8
-    start, saved = treepaths.flatten(clone_start[1]), treepaths.flatten(params[1])
-    moved = sorted(treepaths.join(k) for k in start if not np.array_equal(np.asarray(start[k]), np.asarray(saved[k])))
-    assert moved and all(k.startswith(("actor/coordinator/", "log_std")) for k in moved), moved
     # evaluate's view of the run: the deterministic policy is the trained actor's output
     from mjx_posture.learn.checkpoint import load_policy_source
 
@@ -165,11 +173,22 @@ def test_ppo_on_the_papers_actor_warms_up_the_value_then_trains_what_it_names(tm
                                atol=1e-6)
 
 
+def test_a_fresh_papers_actor_has_the_clones_structure_and_a_unit_normaliser(clone_start):
+    from mjx_posture.learn import ppo_actor
+
+    net, fresh = ppo_actor.start(ppo_actor.ActorSpec(init_from=""), 0)
+    assert jax.tree_util.tree_structure(fresh) == jax.tree_util.tree_structure(clone_start[1])
+    np.testing.assert_array_equal(np.asarray(fresh["norm"]["mean"]), 0.0)
+    np.testing.assert_array_equal(np.asarray(fresh["norm"]["var"]), 1.0)
+
+
 def test_ppo_actor_config_errors_name_the_field(tmp_path):
     with pytest.raises(SystemExit, match=r"'actor': unknown key\(s\) \['trian'\]; allowed: init_from, train"):
         ppo.load_config(_actor_config(tmp_path), ["actor.trian=[coordinator]"])
     with pytest.raises(SystemExit, match="ppo.normalize_observations: must be false with actor.init_from"):
         ppo.load_config(_actor_config(tmp_path), ["ppo.normalize_observations=true"])
+    with pytest.raises(SystemExit, match="ppo.normalize_observations: must be true with actor.init_from: ''"):
+        ppo.load_config(_actor_config(tmp_path), ["actor.init_from=''"])
     with pytest.raises(SystemExit, match=r"'network': \['policy_hidden_layer_sizes'\] do not apply"):
         ppo.load_config(_actor_config(tmp_path), ["network.policy_hidden_layer_sizes=[8]"])
     with pytest.raises(SystemExit, match=r"actor.init_std: 0; allowed: a number in \(0.001, 1\]"):
