@@ -195,3 +195,12 @@ def test_ppo_actor_config_errors_name_the_field(tmp_path):
         ppo.load_config(_actor_config(tmp_path), ["actor.init_std=0"])
     with pytest.raises(SystemExit, match=r"'actor': train: \['legs'\] names no actor parameters; allowed: observers"):
         ppo.main(["--config", _actor_config(tmp_path, train=["legs"]), "--out", str(tmp_path / "bad")])
+    # A run without an actor section (Brax's MLP policy) cannot be resumed as the actor's.
+    import pickle
+
+    mlp = tmp_path / "mlp"
+    mlp.mkdir()
+    (mlp / "ppo.json").write_text(json.dumps(dict(config={}, seed=0)))
+    (mlp / ppo.PARAMS).write_bytes(pickle.dumps(dict(params=(None, {}, None), env_steps=0)))
+    with pytest.raises(SystemExit, match="--resume: .* was not trained with an 'actor' section"):
+        ppo.main(["--config", _actor_config(tmp_path), "--out", str(mlp), "--resume"])

@@ -269,10 +269,16 @@ def main(argv=None):
         from mjx_posture.config_io import to_dict
         from mjx_posture.learn.checkpoint import CheckpointError
 
-        try:
-            actor = ppo_actor.start(spec, args.seed)
-        except (CheckpointError, ValueError) as e:
-            raise SystemExit(f"config section 'actor': {e}") from None
+        if args.resume:  # the saved policy is the whole actor: the source is not read again
+            saved_net = json.loads((out / "ppo.json").read_text()).get("actor_network")
+            if saved_net is None:
+                raise SystemExit(f"--resume: {out} was not trained with an 'actor' section")
+            actor = (ppo_actor.network_config(saved_net), restore[1])
+        else:
+            try:
+                actor = ppo_actor.start(spec, args.seed)
+            except (CheckpointError, ValueError) as e:
+                raise SystemExit(f"config section 'actor': {e}") from None
         meta["actor_network"] = to_dict(actor[0])
     (out / "ppo.json").write_text(json.dumps(meta, indent=1))
     log = CsvLog(out / "progress.csv", CSV_FIELDS).start(resume=args.resume)

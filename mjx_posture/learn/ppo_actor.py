@@ -42,7 +42,6 @@ from typing import Sequence
 
 import jax
 import jax.numpy as jnp
-import numpy as np
 
 from mjx_posture.config import ACTOR_PARTS
 from mjx_posture.learn import treepaths
@@ -123,18 +122,17 @@ def start(spec: ActorSpec, seed: int):
     """(NetworkConfig, the policy parameters to start from): the ``init_from`` source's
     actor and normaliser, or a fresh actor with a unit normaliser."""
     from mjx_posture import config as cfgmod
-    from mjx_posture.learn import checkpoint as ck
+    from mjx_posture.learn.actor_controller import ActorController
     from mjx_posture.learn.ddpg import Normalizer
 
-    if spec.init_from:
-        _, actors, norm, cfg, _ = ck.load_policy_source(spec.init_from)
-        row0 = lambda t: jax.tree_util.tree_map(lambda x: jnp.asarray(np.asarray(x)[0]), t)  # noqa: E731
-        net, actor, norm = cfg.network, row0(actors), row0(norm)
+    if spec.init_from:  # the source's first row, with spec.train's names checked
+        ctrl, cfg, _ = ActorController.load(spec.init_from, spec.train)
+        net, actor, norm = cfg.network, ctrl.actor(ctrl.init()), ctrl.norm
     else:
         net = cfgmod.NetworkConfig()
         actor = _modules(net).init(jax.random.PRNGKey(seed), jnp.zeros((OBS_SIZE,)))["params"]
         norm = Normalizer.create(OBS_SIZE)
-    _trained(spec.train, actor)  # names checked before any compile
+        _trained(spec.train, actor)  # names checked before any compile
     log_std = jnp.full((ACTION_SIZE,), math.log(spec.init_std - MIN_STD), jnp.float32)
     return net, dict(actor=actor, norm=dict(mean=norm.mean, var=norm.var, count=norm.count),
                      log_std=log_std)
