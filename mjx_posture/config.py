@@ -184,6 +184,11 @@ class DDPGConfig:
     # fixed, where bc_weight's target drifts with the replay: + anchor_weight * mean
     # (pi(s) - pi_0(s))^2, Q scaled as above.
     anchor_weight: float = 0.0
+    # Ours (1 = the paper's one-step targets): the critic's target sums the rewards of up
+    # to n_step consecutive replayed steps of one env, cut at the episode's end, and
+    # bootstraps with gamma ** (steps summed) (mjx_posture.learn.replay.sample_n_step;
+    # FastTD3 uses 3). The later steps are the behaviour policy's, uncorrected.
+    n_step: int = 1
 
 
 # What a stage can train (StageConfig.train): the actor's four parts, the critic, and the
@@ -292,6 +297,7 @@ def validate(obj, where: str = "") -> None:
         _check(obj.target_noise >= 0, p + "target_noise", "must be >= 0")
         _check(obj.target_noise_clip >= 0, p + "target_noise_clip", "must be >= 0")
         _check(obj.policy_delay >= 1, p + "policy_delay", "must be >= 1")
+        _check(obj.n_step >= 1, p + "n_step", f"must be an integer >= 1, got {obj.n_step}")
         _check(obj.reward_scale > 0, p + "reward_scale", f"must be > 0, got {obj.reward_scale}")
         _check(obj.bc_weight >= 0, p + "bc_weight", f"must be >= 0, got {obj.bc_weight}")
         _check(obj.anchor_weight >= 0, p + "anchor_weight", f"must be >= 0, got {obj.anchor_weight}")

@@ -29,7 +29,7 @@ SWEEPABLE = {
     "ddpg.noise_sigma": float, "ddpg.ou_theta": float, "ddpg.target_noise": float,
     "ddpg.target_noise_clip": float, "ddpg.reward_scale": float, "ddpg.bc_weight": float,
     "ddpg.anchor_weight": float,
-    "ddpg.warmup_steps": int, "ddpg.policy_delay": int,
+    "ddpg.warmup_steps": int, "ddpg.policy_delay": int, "ddpg.n_step": int,
 }
 
 
@@ -50,6 +50,7 @@ class HParams:
     anchor_weight: Any
     warmup_steps: Any
     policy_delay: Any
+    n_step: Any
 
     @staticmethod
     def of(ddpg) -> "HParams":
@@ -123,6 +124,12 @@ def needs_anchor(cfg) -> bool:
     """Whether any agent is pulled toward its warm start (the update then runs the
     anchor actor too; without, ``anchor_mse`` is not computed)."""
     return any(agent_config(cfg, i).ddpg.anchor_weight > 0 for i in range(num_agents(cfg)))
+
+
+def max_n_step(cfg) -> int:
+    """The longest n-step return of any agent: how many replay rows each sample gathers
+    (1: the paper's one-step sampling, and a buffer without episode ends)."""
+    return max(agent_config(cfg, i).ddpg.n_step for i in range(num_agents(cfg)))
 
 
 def check(sweep, where: str = "sweep") -> tuple:

@@ -62,7 +62,7 @@ def parse_args(argv=None):
                          "ddpg.noise_sigma=0.04,0.1 (8 agents with --seeds 2); replaces the "
                          "config's sweep for that key. Sweepable: learning rates, gamma, tau, "
                          "noise_sigma, ou_theta, target_noise(_clip), reward_scale, "
-                         "warmup_steps, policy_delay")
+                         "bc_weight, anchor_weight, warmup_steps, policy_delay, n_step")
     ap.add_argument("--devices", type=int,
                     help="spread envs, replay and gradient batches over N devices (default: all "
                          "local accelerators that divide num_envs and batch_size; on a CPU, 1; "

@@ -221,7 +221,9 @@ class DDPG:
         q_next = self._q_all(C.unravel(us.critic_target), norm, batch.next_obs, next_a)
         if c.twin_critics:
             q_next = jnp.min(q_next, axis=0)
-        target = batch.reward * hp.reward_scale + hp.gamma * (1.0 - batch.terminal) * q_next
+        # An n-step sample's reward sums batch.steps discounted rewards (replay.sample_n_step).
+        discount = hp.gamma if batch.steps is None else hp.gamma ** batch.steps
+        target = batch.reward * hp.reward_scale + discount * (1.0 - batch.terminal) * q_next
         target = jax.lax.stop_gradient(target)
         # Broken transitions (replay.Transition.valid == 0) carry no weight.
         w = batch.valid / jnp.maximum(jnp.sum(batch.valid), 1.0)

@@ -68,6 +68,7 @@ def build(cfg, env=None, mesh=None) -> Learner:
     vreset = jax.vmap(env.reset)
     neg = jnp.asarray(-jnp.inf, jnp.float32)
     smoothing = sw.needs_target_noise(cfg)
+    n_step = sw.max_n_step(cfg)  # > 1: the buffer stores episode ends, samples sum n steps
 
     def constrain_batch(batch):
         if mesh is None:
@@ -87,7 +88,7 @@ def build(cfg, env=None, mesh=None) -> Learner:
 
         return LearnerState(ts=ts, env=env_state,
                      buffer=replay.init(cfg.ddpg.buffer_size, n_env, env.observation_size,
-                                        env.action_size),
+                                        env.action_size, episode_ends=n_step > 1),
                      noise=jnp.zeros((n_env, env.action_size)), key=k_loop,
                      iterations=jnp.zeros((), jnp.int32), stage=jnp.zeros((), jnp.int32),
                      stage_start_episodes=jnp.zeros((), jnp.int32),
@@ -185,7 +186,8 @@ def build(cfg, env=None, mesh=None) -> Learner:
         nonfinite = jnp.maximum(nonfinite, (~finite).astype(nonfinite.dtype))
         broken = (nonfinite + implausible) > 0
         trans = replay.Transition(obs, action, env_state.reward, env_state.info["final_obs"],
-                                  env_state.info["terminated"], (~broken).astype(jnp.float32))
+                                  env_state.info["terminated"], (~broken).astype(jnp.float32),
+                                  last=done.astype(jnp.float32) if n_step > 1 else None)
         trans = jax.tree_util.tree_map(
             lambda x: jnp.where(broken.reshape((-1,) + (1,) * (x.ndim - 1)), jnp.zeros_like(x), x),
             trans)
@@ -193,7 +195,8 @@ def build(cfg, env=None, mesh=None) -> Learner:
         # This iteration's batches come from the buffer as it was before this row,
         # drawn at once outside the update loop: a buffer captured by the loop (or the
         # cond) becomes one of its operands, which makes XLA copy it every iteration.
-        batches, buffer = replay.sample_then_insert(carry.buffer, k_upd, U * bs, trans)
+        batches, buffer = replay.sample_then_insert(carry.buffer, k_upd, U * bs, trans,
+                                                    n_step, hp.gamma, hp.n_step)
         batches = jax.tree_util.tree_map(lambda x: x.reshape((U, bs) + x.shape[1:]), batches)
         learn = spec.enabled
         if cfg.network.normalize_obs:
