@@ -107,6 +107,32 @@ def test_es_scores_a_broken_episode_zero_and_counts_it():
     assert int(ran) >= opt.steps
 
 
+def test_common_scenarios_give_every_member_the_same_envs():
+    """--common-scenarios: member m's env e is scenario e for every m, so equal parameters
+    score equally; by default every env draws its own start (PointReach: its position,
+    which the reward tie-break sees)."""
+    from mjx_posture.sim.toy_env import PointReach
+
+    class Constant:
+        def init(self):
+            return {"u": jnp.full((2,), 0.5)}
+
+        def policy(self, params, norm, obs, details=False):
+            return jnp.broadcast_to(params["u"], obs.shape[:-1] + (2,))
+
+    thetas = jnp.full((3, 2), 0.5)
+    key = jax.random.PRNGKey(4)
+    kw = dict(popsize=2, envs_per_member=4, seconds=0.3)
+    same = es.OpenES(PointReach(auto_reset=False), Constant(), common_scenarios=True, **kw)
+    score, _, _ = same.fitness(thetas, key)
+    np.testing.assert_array_equal(score[1:], np.broadcast_to(score[0], (2, 4)))
+    assert len(np.unique(np.asarray(score[0]))) == 4  # four different scenarios
+    own, _, _ = es.OpenES(PointReach(auto_reset=False), Constant(), **kw).fitness(thetas, key)
+    assert len(np.unique(np.asarray(own))) == 12
+    assert es.parse_args(["--common-scenarios"]).common_scenarios
+    assert not es.parse_args([]).common_scenarios
+
+
 def test_shipped_controller_stands_after_every_drop(tmp_path):
     """The ES-tuned controller shipped with the package stands every drop test of 0-10 cm
     (3 s here; 360 s on a GPU, RESULTS.md); a passive body falls within about 1 s. It is

@@ -13,6 +13,13 @@ standing time of its envs (ties broken by the paper's reward, worth at most 2 ms
 mean itself runs as one more member (``centre_fitness``). An episode that ends in a
 broken state (non-finite or implausible) scores 0 and is counted, never standing time.
 
+By default every env of every member draws its own scenario (drop height, noise). With
+``--common-scenarios`` all members, the mean included, run the same
+``envs_per_member`` scenarios in a generation (common random numbers; new ones every
+generation): the two members of an antithetic pair then differ only by their parameters,
+so the ranks measure parameters rather than draws. Under noise and a drop range wide
+enough that a member's 2-4 draws decide its score, this is the estimate to use.
+
 Episodes run to their first fall (:func:`mjx_posture.sim.episodes.until_fallen`), so a
 generation costs what its longest-standing env needs. With ``--seconds-start`` the
 horizon starts short and doubles, on the device, each time the population's mean
@@ -83,7 +90,8 @@ class OpenES:
     """OpenAI-ES over a controller's parameters on one env configuration."""
 
     def __init__(self, env, controller, popsize: int = 48, envs_per_member: int = 4,
-                 seconds: float = 2.5, sigma: float = 0.1, lr: float = 0.05, chunk: int = 25):
+                 seconds: float = 2.5, sigma: float = 0.1, lr: float = 0.05, chunk: int = 25,
+                 common_scenarios: bool = False):
         import jax
         import jax.numpy as jnp
         import optax
@@ -117,8 +125,11 @@ class OpenES:
             def act(obs):
                 return members(params, obs.reshape(M, E, -1)).reshape(M * E, -1)
 
-            out = episodes.until_fallen(env, act, reset(jax.random.split(key, M * E)), max_steps,
-                                        chunk=chunk)
+            if common_scenarios:  # member m's env e resets with key e: same drop, same noise
+                keys = jnp.tile(jax.random.split(key, E), (M, 1))
+            else:
+                keys = jax.random.split(key, M * E)
+            out = episodes.until_fallen(env, act, reset(keys), max_steps, chunk=chunk)
             # Ties (every env of two members standing to the horizon) are broken by the
             # paper's reward per step (in [-1, 2]): worth at most 2 ms of standing.
             per_step = out.episode_return / jnp.maximum(out.standing / env.dt, 1.0)
@@ -213,6 +224,9 @@ def parse_args(argv=None):
                          "(repeatable; --drop and --seconds set drop_height and time_limit)")
     ap.add_argument("--drop", type=float, nargs=2, default=[0.0, 0.04], metavar=("LO", "HI"),
                     help="drop heights (m), uniform (default 0 0.04, the training range)")
+    ap.add_argument("--common-scenarios", action="store_true",
+                    help="every member runs the same envs_per_member scenarios (drops, noise) in a "
+                         "generation, new ones each generation (default: each env its own)")
     ap.add_argument("--seed", type=int, default=0, help="the first seed")
     ap.add_argument("--seeds", type=int, default=1, help="independent searches in one program")
     ap.add_argument("--out", type=Path, default=Path("runs/es"))
@@ -254,7 +268,8 @@ def main(argv=None):
             ctrl, src_cfg, _ = ActorController.load(args.actor, args.train)
         else:
             ctrl = LinearFeedback(LinearFeedback.standing_reference(env))
-        es = OpenES(env, ctrl, args.popsize, args.envs_per_member, args.seconds, sigma, lr)
+        es = OpenES(env, ctrl, args.popsize, args.envs_per_member, args.seconds, sigma, lr,
+                    common_scenarios=args.common_scenarios)
     except (ValueError, FileNotFoundError) as e:  # ConfigError, CheckpointError among them
         raise SystemExit(f"error: {e}") from None
     out = args.out
