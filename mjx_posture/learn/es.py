@@ -17,8 +17,9 @@ By default every env of every member draws its own scenario (drop height, noise)
 ``--common-scenarios`` all members, the mean included, run the same
 ``envs_per_member`` scenarios in a generation (common random numbers; new ones every
 generation): the two members of an antithetic pair then differ only by their parameters,
-so the ranks measure parameters rather than draws. Under noise and a drop range wide
-enough that a member's 2-4 draws decide its score, this is the estimate to use.
+so the ranks measure parameters rather than draws. The price: each step follows the
+few scenarios of its generation. On the CPU (32 members x 2 envs, the actor under noise,
+RESULTS.md) it did worse than independent draws; it is an option, off by default.
 
 Episodes run to their first fall (:func:`mjx_posture.sim.episodes.until_fallen`), so a
 generation costs what its longest-standing env needs. With ``--seconds-start`` the
