@@ -19,7 +19,8 @@ By default every env of every member draws its own scenario (drop height, noise)
 generation): the two members of an antithetic pair then differ only by their parameters,
 so the ranks measure parameters rather than draws. The price: each step follows the
 few scenarios of its generation. On the CPU (32 members x 2 envs, the actor under noise,
-RESULTS.md) it did worse than independent draws; it is an option, off by default.
+RESULTS.md) its mean standing was lower than with independent draws; it is an option,
+off by default.
 
 Episodes run to their first fall (:func:`mjx_posture.sim.episodes.until_fallen`), so a
 generation costs what its longest-standing env needs. With ``--seconds-start`` the
