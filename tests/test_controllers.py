@@ -80,6 +80,16 @@ def test_es_runs_and_resumes(tmp_path):
         es.main(base[:1] + ["5"] + base[2:] + ["--out", str(tmp_path / "odd")])
 
 
+class _Constant:
+    """A controller of two constant excitations, for ES on the toy env."""
+
+    def init(self):
+        return {"u": jnp.full((2,), 0.5)}
+
+    def policy(self, params, norm, obs, details=False):
+        return jnp.broadcast_to(params["u"], obs.shape[:-1] + (2,))
+
+
 def test_es_scores_a_broken_episode_zero_and_counts_it():
     """A member whose episode breaks (here: NaN excitations) scores 0, counted as broken;
     on a toy env, so that nothing heavy compiles."""
@@ -92,14 +102,7 @@ def test_es_scores_a_broken_episode_zero_and_counts_it():
             return new.replace(done=jnp.maximum(new.done, bad),
                                info=dict(new.info, nonfinite=new.info["nonfinite"] + bad))
 
-    class Constant:
-        def init(self):
-            return {"u": jnp.full((2,), 0.5)}
-
-        def policy(self, params, norm, obs, details=False):
-            return jnp.broadcast_to(params["u"], obs.shape[:-1] + (2,))
-
-    opt = es.OpenES(BreakingReach(auto_reset=False), Constant(), popsize=2, envs_per_member=3, seconds=0.5)
+    opt = es.OpenES(BreakingReach(auto_reset=False), _Constant(), popsize=2, envs_per_member=3, seconds=0.5)
     thetas = jnp.array([[jnp.nan, 0.5], [0.5, 0.5]])
     score, broken, ran = opt.fitness(thetas, jax.random.PRNGKey(1))
     assert np.all(np.asarray(broken[0])) and np.all(np.asarray(score[0]) == 0.0)
@@ -113,21 +116,14 @@ def test_common_scenarios_give_every_member_the_same_envs():
     which the reward tie-break sees)."""
     from mjx_posture.sim.toy_env import PointReach
 
-    class Constant:
-        def init(self):
-            return {"u": jnp.full((2,), 0.5)}
-
-        def policy(self, params, norm, obs, details=False):
-            return jnp.broadcast_to(params["u"], obs.shape[:-1] + (2,))
-
     thetas = jnp.full((3, 2), 0.5)
     key = jax.random.PRNGKey(4)
     kw = dict(popsize=2, envs_per_member=4, seconds=0.3)
-    same = es.OpenES(PointReach(auto_reset=False), Constant(), common_scenarios=True, **kw)
+    same = es.OpenES(PointReach(auto_reset=False), _Constant(), common_scenarios=True, **kw)
     score, _, _ = same.fitness(thetas, key)
     np.testing.assert_array_equal(score[1:], np.broadcast_to(score[0], (2, 4)))
     assert len(np.unique(np.asarray(score[0]))) == 4  # four different scenarios
-    own, _, _ = es.OpenES(PointReach(auto_reset=False), Constant(), **kw).fitness(thetas, key)
+    own, _, _ = es.OpenES(PointReach(auto_reset=False), _Constant(), **kw).fitness(thetas, key)
     assert len(np.unique(np.asarray(own))) == 12
     assert es.parse_args(["--common-scenarios"]).common_scenarios
     assert not es.parse_args([]).common_scenarios

@@ -136,7 +136,6 @@ def test_the_training_loop_stores_every_episode_end_for_n_step_agents(tmp_path):
     assert np.all(np.asarray(data.last) >= np.asarray(data.terminal))  # a fall ends it too
     kernel = jax.tree_util.tree_leaves(carry.ts.critic)[-1]
     assert not np.allclose(kernel[0], kernel[1])
-    one_step = C.replace(short_config(normalize_obs=False))
-    assert sw.max_n_step(one_step) == 1
+    assert sw.max_n_step(short_config()) == 1
     with pytest.raises(C.ConfigError, match=r"n_step: must be an integer >= 1"):
         C.replace(short_config().ddpg, n_step=0)

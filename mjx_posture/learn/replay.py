@@ -95,11 +95,17 @@ def insert(state: ReplayState, batch: Transition) -> ReplayState:
                        jnp.minimum(state.rows_filled + 1, state.rows))
 
 
-def sample(state: ReplayState, key, batch_size: int) -> Transition:
-    """Uniform sample (with replacement) of stored transitions."""
+def _draw(state: ReplayState, key, batch_size: int):
+    """(rows, envs) of a uniform sample with replacement: the draws of both samplers."""
     k_row, k_env = jax.random.split(key)
     r = jax.random.randint(k_row, (batch_size,), 0, jnp.maximum(state.rows_filled, 1))
     e = jax.random.randint(k_env, (batch_size,), 0, state.num_envs)
+    return r, e
+
+
+def sample(state: ReplayState, key, batch_size: int) -> Transition:
+    """Uniform sample (with replacement) of stored transitions."""
+    r, e = _draw(state, key, batch_size)
     return jax.tree_util.tree_map(lambda buf: buf[r, e], state.data)
 
 
@@ -114,9 +120,7 @@ def sample_n_step(state: ReplayState, key, batch_size: int, n_max: int, gamma,
     if state.data.last is None:
         raise ValueError("sample_n_step needs a buffer made with episode_ends=True")
     n = n_max if n is None else n
-    k_row, k_env = jax.random.split(key)
-    r = jax.random.randint(k_row, (batch_size,), 0, jnp.maximum(state.rows_filled, 1))
-    e = jax.random.randint(k_env, (batch_size,), 0, state.num_envs)
+    r, e = _draw(state, key, batch_size)
     k = jnp.arange(n_max)
     rows_k = (r[:, None] + k) % state.rows  # (batch, n_max): the step and those after it
     newer = (state.row - 1 - r) % state.rows  # rows written after row r
