@@ -122,3 +122,56 @@ def test_lean_pipeline_equals_mjx_forward(models):
     # Tendon forces through -J^T f equal MuJoCo's actuator transmission.
     np.testing.assert_allclose(np.asarray(-lean._impl.ten_J.T @ f), np.asarray(act.qfrc_actuator),
                                rtol=1e-4, atol=1e-3)
+
+
+def test_contact_gradient_is_finite_with_a_foot_off_the_floor(models):
+    """Reverse mode through the Hunt-Crossley law: the sqrt of a zero depth has an
+    infinite slope, and a sphere clear of the floor once made every gradient NaN (the
+    analytic policy gradients of mjx_posture.learn.apg need them finite)."""
+    m, mx = models
+    sp = hc.spheres(m)
+    d = mujoco.MjData(m)
+    d.qpos[:] = m.qpos0
+    up = jnp.array([0.0, 0.0, 1.0])
+    d.qpos[1] = 0.93
+    mujoco.mj_forward(m, d)
+    depth = np.asarray(hc.sphere_forces(mx, mjx.put_data(m, d), sp, up)[2])
+    d.qpos[1] += depth.mean()  # lifted so that the deeper spheres touch and the others do not
+    mujoco.mj_forward(m, d)
+    dx = mjx.put_data(m, d)
+    depth = np.asarray(hc.sphere_forces(mx, dx, sp, up)[2])
+    assert np.any(depth > 0) and np.any(depth < 0)
+
+    def total(qpos):
+        c = hc.sphere_forces_and_slopes(mx, physics._smooth_dynamics(mx, dx.replace(qpos=qpos)), sp, up)
+        return jnp.sum(c.qfrc) + jnp.sum(c.k_normal)
+
+    g = np.asarray(jax.jit(jax.grad(total))(dx.qpos))
+    assert np.all(np.isfinite(g)) and np.any(g != 0)
+
+
+def test_fibre_step_slope_is_the_implicit_steps_own(env, step1):
+    """The fibre step's slope in its start length is implicit Euler's, 1 / (1 - dt v'(l1)),
+    in forward and reverse mode, also where its 4 unrolled float32 iterations took a
+    bisection step: 31 steps into the clone's standing, a hip muscle's unrolled slope was
+    1.12 against the step's 0.43, which compounded into gradients of 1e16 over 0.5 s."""
+    from mjx_posture.learn.actor_controller import ActorController
+    from mjx_posture.sim import muscle as mus
+
+    ctrl, _, _ = ActorController.load("pretrained:clone_es")
+    act = jax.jit(lambda o: ctrl.policy(ctrl.init(), None, o))
+    s = env.reset(jax.random.PRNGKey(0))
+    for _ in range(31):
+        s = step1(s, act(s.obs))
+    p, dt = env.params, float(env.mjx_model.opt.timestep)
+    L = jax.jit(lambda d: physics._smooth_dynamics(env.mjx_model, d).ten_length)(s.data)
+    a = mus.activation_step(act(s.obs), s.muscle.activation, dt, p)
+    l0 = s.muscle.fibre_length
+    step = jax.jit(lambda l: mus.fibre_step(L, l, a, dt, p))
+    l1 = step(l0)
+    ones = jnp.ones_like(l0)
+    slope = jax.jvp(step, (l0,), (ones,))[1]  # elementwise: the diagonal
+    dv_dl = jax.jvp(lambda l: mus.fibre_velocity(L, l, a, p), (l1,), (ones,))[1]
+    np.testing.assert_allclose(np.asarray(slope), np.asarray(1.0 / (1.0 - dt * dv_dl)), rtol=2e-3)  # float32
+    back = jax.grad(lambda l: jnp.sum(step(l)))(l0)
+    np.testing.assert_allclose(np.asarray(back), np.asarray(slope), rtol=1e-6)

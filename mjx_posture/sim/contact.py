@@ -96,8 +96,11 @@ def sphere_forces_and_slopes(m: mjx.Model, d: mjx.Data, sp: Spheres, normal,
     jacp = jnp.stack([mjx.jac(m, d, contact_pt[i], int(sp.body[i]))[0] for i in range(6)])
     jac = jnp.swapaxes(jacp, 1, 2)  # (6, 3, nv)
     vel = jac @ d.qvel  # (6, 3) contact point velocities
-    x = jnp.maximum(depth, 0.0)
-    sqrt_x = jnp.sqrt(x)
+    touching = depth > 0.0
+    x = jnp.where(touching, depth, 0.0)
+    # sqrt's slope is infinite at 0, and 0 * inf is NaN in a reverse-mode gradient; the
+    # inner where keeps it out (f_H ~ x^1.5 has slope 0 there), the values are unchanged.
+    sqrt_x = jnp.where(touching, jnp.sqrt(jnp.where(touching, depth, 1.0)), 0.0)
     f_hertz = HERTZ * jnp.sqrt(radius) * x * sqrt_x
     approach = -(vel @ normal)  # penetration rate
     damp = 1.0 + 1.5 * HC["dissipation"] * approach

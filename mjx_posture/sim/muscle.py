@@ -25,6 +25,7 @@ Two tendon models share these curves:
 
 from __future__ import annotations
 
+import functools
 import math
 
 import jax
@@ -214,19 +215,18 @@ def fibre_velocity(mtu_length, l_fibre, a, p: MuscleParams):
     return dlce_norm(a, fal(ln, p), afalfv, p) * p.vmax * p.l_opt
 
 
-def fibre_step(mtu_length, l_fibre, a, dt, p: MuscleParams, iters: int = 4):
-    """Implicit-Euler update of fibre length over ``dt`` (elementwise).
+def _fibre_resid(l, mtu_length, l_fibre, a, dt, p: MuscleParams):
+    """Implicit Euler's residual of the fibre: zero at the step's new length ``l``."""
+    return l - l_fibre - dt * fibre_velocity(mtu_length, l, a, p)
 
-    Solves ``l = l0 + dt * v(l)`` by Newton's method inside a bracket that shrinks every
-    iteration (bisection if a Newton step leaves it), unrolled for ``iters`` steps so
-    XLA fuses it into one elementwise kernel.
-    """
+
+def _fibre_solve(mtu_length, l_fibre, a, dt, p: MuscleParams, iters: int):
     l0 = l_fibre
     lo = p.l_min
     hi = jnp.maximum(mtu_length, p.l_min * 1.001)
 
     def resid(l):
-        return l - l0 - dt * fibre_velocity(mtu_length, l, a, p)
+        return _fibre_resid(l, mtu_length, l0, a, dt, p)
 
     l = jnp.clip(l0, lo, hi)
     for _ in range(iters):
@@ -238,6 +238,37 @@ def fibre_step(mtu_length, l_fibre, a, dt, p: MuscleParams, iters: int = 4):
         ok = (newton >= lo) & (newton <= hi) & (dr > 0.0)
         l = jnp.where(ok, newton, 0.5 * (lo + hi))
     return l
+
+
+@functools.partial(jax.custom_jvp, nondiff_argnums=(5,))
+def fibre_step(mtu_length, l_fibre, a, dt, p: MuscleParams, iters: int = 4):
+    """Implicit-Euler update of fibre length over ``dt`` (elementwise).
+
+    Solves ``l = l0 + dt * v(l)`` by Newton's method inside a bracket that shrinks every
+    iteration (bisection if a Newton step leaves it), unrolled for ``iters`` steps so
+    XLA fuses it into one elementwise kernel.
+
+    Derivatives (forward and reverse mode) are the implicit function theorem's at the
+    returned length, ``dl = -(dr/dl)^-1 (dr/dx) dx`` for the residual ``r``: the slope of
+    the implicit Euler step itself. Differentiating the unrolled iterations instead gives
+    the slope of the bracket's bookkeeping wherever a bisection step was taken, e.g. 1.12
+    against the true 0.43 for a hip muscle of the standing body, which compounds into
+    gradients of 1e16 over half a second of control (``mjx_posture.learn.apg``).
+    """
+    return _fibre_solve(mtu_length, l_fibre, a, dt, p, iters)
+
+
+@fibre_step.defjvp
+def _fibre_step_jvp(iters, primals, tangents):
+    mtu_length, l_fibre, a, dt, p = primals
+    l = _fibre_solve(mtu_length, l_fibre, a, dt, p, iters)
+    dr_dl = jax.jvp(lambda x: _fibre_resid(x, mtu_length, l_fibre, a, dt, p), (l,),
+                    (jnp.ones_like(l),))[1]
+    dr_dx = jax.jvp(lambda *x: _fibre_resid(l, *x), primals, tangents)[1]
+    # dr/dl = 1 - dt v'(l) > 0 wherever the step has a unique root; the guard only keeps a
+    # degenerate root (the bracket's end at l_min) from dividing by zero.
+    safe = jnp.where(jnp.abs(dr_dl) > 1e-9, dr_dl, 1e-9)
+    return l, -dr_dx / safe
 
 
 def equilibrium_fibre_length(mtu_length, a, p: MuscleParams, iters: int = 60):
