@@ -10,7 +10,7 @@ FORBIDDEN = {
     "learn": ("eval", "modeltools"),
     "eval": ("modeltools",),
 }
-COMMANDS = ("evaluate", "render", "es", "imitation", "ppo", "pretrained", "build_model", "validate",
+COMMANDS = ("evaluate", "render", "es", "imitation", "ppo", "pretrained", "build_model", "validate", "apg",
             "critic_check", "train")
 
 

@@ -46,21 +46,26 @@ class PointReach:
         x = state.data + self.dt * 2.0 * (action - 0.5)
         reward = 1.0 - jnp.sum(x ** 2)
         steps = state.info["steps"] + 1
-        terminated = jnp.any(jnp.abs(x) > 2.0).astype(jnp.float32)
+        # A non-finite point is broken: it ends the episode and is counted, as in PostureEnv.
+        nonfinite = (~jnp.all(jnp.isfinite(x))).astype(jnp.float32)
+        terminated = jnp.maximum(jnp.any(jnp.abs(x) > 2.0).astype(jnp.float32), nonfinite)
         truncated = (1.0 - terminated) * (steps >= self.horizon).astype(jnp.float32)
         done = jnp.maximum(terminated, truncated)
         ret = state.info["episode_return"] + reward
         obs = self._obs(x, action)
         info = dict(state.info, steps=steps, episode_return=ret, terminated=terminated,
-                    truncated=truncated, final_obs=obs)
+                    truncated=truncated, final_obs=obs,
+                    nonfinite=state.info["nonfinite"] + nonfinite)
         metrics = dict(standing_time=steps.astype(jnp.float32) * self.dt, episode_return=ret)
         new = state.replace(data=x, obs=obs, reward=reward, done=done, metrics=metrics, info=info)
         if not self.auto_reset:
             return new
         key, k = jax.random.split(state.info["key"])
         fresh = self._reset(k)
+        # The broken-step counters run on across resets, as PostureEnv's do.
         fresh = fresh.replace(info=dict(fresh.info, final_obs=obs, terminated=terminated,
-                                        truncated=truncated))
+                                        truncated=truncated, nonfinite=new.info["nonfinite"],
+                                        implausible=new.info["implausible"]))
         out = jax.tree_util.tree_map(lambda a, b: jnp.where(done > 0.5, a, b), fresh, new)
         out = out.replace(reward=reward, done=done, metrics=metrics)
         return out.replace(info=dict(out.info, key=jnp.where(done > 0.5, fresh.info["key"], key)))
