@@ -8,7 +8,7 @@
 * ``coordinator_<agent>.png`` - coordinator weights over time: which sub-policy acts;
 * :func:`es_curve` - an ES run's learning curve from its ``es.csv``;
 * :func:`training_curve` - a DDPG run's, from ``metrics.csv``; :func:`ppo_curve` - a
-  Brax PPO run's, from ``progress.csv``.
+  Brax PPO run's, from ``progress.csv``; :func:`apg_curve` - a SHAC run's, from ``apg.csv``.
 """
 
 from __future__ import annotations
@@ -228,6 +228,28 @@ def ppo_curve(csv_path: Path, out: Path, title: str = "") -> Path:
     ax.plot(x, [float(r["episode_standing_s"]) for r in rows], "o-", color="tab:purple", lw=1)
     return _save_curve(plt, fig, ax, out, "env steps", "standing (s), evaluation episodes",
                        title or "Brax PPO", legend=False)
+
+
+def apg_curve(csv_path: Path, out: Path, title: str = "", every: int = 10) -> Path:
+    """Mean standing time of the training episodes that ended in each block of ``every``
+    iterations (episode-weighted) against env steps, one line per seed (``apg.csv`` of
+    :mod:`mjx_posture.learn.apg`). SHAC's actor is deterministic: the episodes are the
+    learning policy's own, under the env's noise."""
+    plt = _plt()
+    by_seed = _rows_by(csv_path, "seed")
+    fig, ax = plt.subplots(figsize=(7, 3.6))
+    for i, (seed, rows) in enumerate(by_seed.items()):
+        x, y = [], []
+        for j in range(0, len(rows), every):
+            block = rows[j:j + every]
+            n = np.array([float(r["episodes"]) for r in block])
+            if n.sum():
+                st = np.array([float(r["standing_time_mean"]) for r in block])
+                x.append(int(block[-1]["env_steps"]))
+                y.append(float((st * n).sum() / n.sum()))
+        ax.plot(x, y, color=f"C{i % 10}", lw=1, label=f"seed {seed}")
+    return _save_curve(plt, fig, ax, out, "env steps per seed", "standing (s), training episodes",
+                       title or f"SHAC: {len(by_seed)} seed(s)")
 
 
 def _rows_by(csv_path: Path, key: str) -> dict:

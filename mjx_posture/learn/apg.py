@@ -31,7 +31,9 @@ SHAC), from the source's normaliser with ``--actor``.
 Broken physics is never learned from: a window in which any env reached a non-finite or
 implausible state updates neither the actor (its gradient is not trusted, and is usually
 NaN) nor the normaliser, and its broken steps are left out of V's targets; both are
-counted in ``apg.csv`` (``broken``, ``skipped``).
+counted in ``apg.csv`` (``broken``, ``skipped``). A window whose gradient overflowed
+(finite physics, an infinite or NaN slope: windows longer than ~0.3 s, or a hop and its
+touchdown, RESULTS.md) is skipped and counted the same way.
 
 Outputs in ``--out``: ``apg.json`` (the settings), ``apg.csv`` (one row per iteration and
 seed), ``config.yaml`` (the TrainConfig the actor and env come from, one row per seed),
@@ -99,7 +101,7 @@ class APGState:
     key: Any
     iteration: Any
     env_steps: Any
-    skipped: Any  # windows whose actor update was skipped (broken physics), all so far
+    skipped: Any  # windows whose actor update was skipped (broken env or non-finite gradient), all so far
 
 
 def lambda_returns(reward, value_next, terminated, truncated, gamma, lam):
