@@ -1,6 +1,7 @@
-"""The learners' CSV logs (``metrics.csv``, ``es.csv``, ``progress.csv``,
+"""The learners' CSV logs (``metrics.csv``, ``es.csv``, ``apg.csv``, ``progress.csv``,
 ``imitation.csv``): one header, rows appended as they come, and on ``--resume`` the file
-cut back, atomically, to the rows the resumed checkpoint covers."""
+cut back, atomically, to the rows the resumed checkpoint covers; and :func:`per_seed`,
+how a row per seed is printed on one progress line."""
 
 from __future__ import annotations
 
@@ -33,3 +34,9 @@ class CsvLog:
     def append(self, rows: Iterable[dict]) -> None:
         with self.path.open("a", newline="") as f:
             csv.DictWriter(f, self.fields).writerows(rows)
+
+
+def per_seed(rows, key, fmt="{:.3f}"):
+    """One seed's value of ``key``, or every seed's in brackets (a progress line)."""
+    v = [fmt.format(r[key]) for r in rows]
+    return v[0] if len(v) == 1 else "[" + " ".join(v) + "]"

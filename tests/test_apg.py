@@ -152,13 +152,12 @@ def test_best_tracker_keeps_each_seeds_best_actor():
     """apg_best: row i is seed i's actor at the checkpoint after which its training
     episodes (episode-weighted) stood longest; intervals without an ended episode judge
     nothing."""
-    from types import SimpleNamespace
-
+    from mjx_posture.learn import checkpoint as ck
     from mjx_posture.learn.ddpg import Normalizer
 
     def state(v):
-        return SimpleNamespace(actor=dict(w=jnp.asarray(v, jnp.float32)[:, None]),
-                               norm=Normalizer(jnp.zeros((2, 3)), jnp.ones((2, 3)), jnp.zeros(2)))
+        return ck.policy_tree(dict(w=jnp.asarray(v, jnp.float32)[:, None]),
+                              Normalizer(jnp.zeros((2, 3)), jnp.ones((2, 3)), jnp.zeros(2)))
 
     def rows(a, b):
         return [dict(standing_time_mean=x, episodes=n) for x, n in (a, b)]

@@ -80,17 +80,14 @@ class BestTracker:
             self._sum[i] += r["standing_time_mean"] * r["episodes"]
             self._count[i] += r["episodes"]
 
-    def update(self, state, it: int):
+    def update(self, now, it: int):
+        """Judge the interval just ended; ``now`` is the checkpoint's policy tree
+        (:func:`mjx_posture.learn.checkpoint.policy_tree`, a row per seed)."""
         import jax
         import numpy as np
 
-        from mjx_posture.learn import checkpoint as ck
-
-        now = None
         for i in range(self.n):
             if self._count[i] and self._sum[i] / self._count[i] > self.score[i]:
-                if now is None:
-                    now = ck.policy_tree(state.actor, state.norm)
                 if self.tree is None:
                     self.tree = jax.tree_util.tree_map(np.array, now)
                 jax.tree_util.tree_map(lambda b, x: b.__setitem__(i, x[i]), self.tree, now)
@@ -116,7 +113,7 @@ def main(argv=None):
     import numpy as np
 
     from mjx_posture import config as cfgmod
-    from mjx_posture.csvlog import CsvLog
+    from mjx_posture.csvlog import CsvLog, per_seed
     from mjx_posture.learn import checkpoint as ck
     from mjx_posture.learn import learner_state as ls
     from mjx_posture.sim.env import make_env
@@ -137,9 +134,7 @@ def main(argv=None):
             actors, norms = ck.load_policy_params(args.actor)
             first = lambda t: jax.tree_util.tree_map(lambda x: jax.numpy.asarray(np.asarray(x)[0]), t)  # noqa: E731
             actor, norm = first(actors), first(norms)
-            from mjx_posture.learn.ddpg import Normalizer
-            norm = Normalizer(norm.mean, norm.var, norm.count)
-            fresh = agent.init(jax.random.PRNGKey(0)).actor
+            fresh = jax.eval_shape(lambda k: agent.init(k).actor, jax.random.PRNGKey(0))
             if jax.tree_util.tree_structure(fresh) != jax.tree_util.tree_structure(actor) or any(
                     np.shape(a) != np.shape(b) for a, b in zip(jax.tree_util.tree_leaves(fresh),
                                                                jax.tree_util.tree_leaves(actor))):
@@ -184,9 +179,9 @@ def main(argv=None):
         best.restore(*ck.load(out, BEST_CHECKPOINT))
 
     def save(it):
-        best.update(state, it)
-        ck.save(out, POLICY_CHECKPOINT, ck.policy_tree(state.actor, state.norm),
-                dict(iteration=it, seeds=seeds), step=it)
+        policy = ck.policy_tree(state.actor, state.norm)
+        best.update(policy, it)
+        ck.save(out, POLICY_CHECKPOINT, policy, dict(iteration=it, seeds=seeds), step=it)
         if best.tree is not None:
             ck.save(out, BEST_CHECKPOINT, best.tree, best.meta(seeds), step=it)
         ck.save(out, "latest", ls.to_named(state), dict(iteration=it, seeds=args.seeds), step=it)
@@ -209,10 +204,10 @@ def main(argv=None):
             rows.append(row)
         log.append(rows)
         best.add(rows)
-        print(f"it {it}: standing {_each(rows, 'standing_time_mean', '{:.2f}')} s "
-              f"({_each(rows, 'episodes', '{}')} episodes), loss {_each(rows, 'actor_loss')}, "
-              f"|g| {_each(rows, 'grad_norm', '{:.3g}')}, V {_each(rows, 'value_mean', '{:.1f}')}, "
-              f"broken {_each(rows, 'broken', '{}')}, {wall:.1f} s", file=sys.stderr, flush=True)
+        print(f"it {it}: standing {per_seed(rows, 'standing_time_mean', '{:.2f}')} s "
+              f"({per_seed(rows, 'episodes', '{}')} episodes), loss {per_seed(rows, 'actor_loss')}, "
+              f"|g| {per_seed(rows, 'grad_norm', '{:.3g}')}, V {per_seed(rows, 'value_mean', '{:.1f}')}, "
+              f"broken {per_seed(rows, 'broken', '{}')}, {wall:.1f} s", file=sys.stderr, flush=True)
         if any(r["broken"] for r in rows):
             print(f"WARNING: iteration {it}: broken physics (no actor update where it happened; "
                   "counted in apg.csv)", file=sys.stderr)
@@ -240,12 +235,6 @@ def _same_settings(out: Path, cfg, args) -> None:
     if differ:
         raise SystemExit(f"--resume: {out} was trained with other settings: {', '.join(differ)}; "
                          "give the run's own (apg.json)")
-
-
-def _each(rows, key, fmt="{:.3f}"):
-    """One seed's value, or every seed's in brackets."""
-    v = [fmt.format(r[key]) for r in rows]
-    return v[0] if len(v) == 1 else "[" + " ".join(v) + "]"
 
 
 if __name__ == "__main__":

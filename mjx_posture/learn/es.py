@@ -251,7 +251,7 @@ def main(argv=None):
     from mjx_posture.learn import controllers
     from mjx_posture.learn.actor_controller import ActorController
     from mjx_posture.learn.controllers import LinearFeedback
-    from mjx_posture.csvlog import CsvLog
+    from mjx_posture.csvlog import CsvLog, per_seed
     from mjx_posture.sim.env import make_env
 
     lo, hi = args.drop
@@ -321,9 +321,9 @@ def main(argv=None):
             row["env_steps_per_s"] = per_s
             rows.append(row)
         log.append(rows)
-        print(f"gen {g}: horizon {_each(rows, 'horizon_s', '{:.2f}')} s, "
-              f"fitness mean {_each(rows, 'fitness_mean')} s, max {_each(rows, 'fitness_max')} s, "
-              f"centre {_each(rows, 'centre_fitness')} s, broken {_each(rows, 'broken', '{}')}, "
+        print(f"gen {g}: horizon {per_seed(rows, 'horizon_s', '{:.2f}')} s, "
+              f"fitness mean {per_seed(rows, 'fitness_mean')} s, max {per_seed(rows, 'fitness_max')} s, "
+              f"centre {per_seed(rows, 'centre_fitness')} s, broken {per_seed(rows, 'broken', '{}')}, "
               f"{wall:.1f} s", file=sys.stderr, flush=True)
         broken = int(stats["broken"].sum())
         if broken:
@@ -361,12 +361,6 @@ def save_actor(out: Path, ctrl, params, generation: int, seeds) -> None:
     norm = jax.tree_util.tree_map(lambda x: np.broadcast_to(np.asarray(x), (n,) + np.shape(x)), ctrl.norm)
     ck.save(out, ACTOR_CHECKPOINT, ck.policy_tree(ctrl.actor(params), norm),
             dict(generation=generation, seeds=list(seeds), searched=list(ctrl.train)), step=generation)
-
-
-def _each(rows, key, fmt="{:.3f}"):
-    """One seed's value, or every seed's in brackets."""
-    v = [fmt.format(r[key]) for r in rows]
-    return v[0] if len(v) == 1 else "[" + " ".join(v) + "]"
 
 
 if __name__ == "__main__":
