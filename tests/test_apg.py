@@ -133,8 +133,51 @@ def test_a_broken_window_updates_neither_actor_nor_normaliser():
     assert np.isfinite(float(stats["value_loss"]))
 
 
+def test_clip_rows_bounds_each_rows_cotangent_and_nothing_else():
+    """Forward: the identity. Backward: each row (env) scaled to norm <= c over all its
+    floating leaves together; rows already inside pass unchanged; integers pass."""
+    tree = dict(x=jnp.ones((3, 2)), y=jnp.ones((3,)), n=jnp.arange(3))
+    out, vjp = jax.vjp(lambda t: apg.clip_rows(t, 1.0), tree)
+    np.testing.assert_array_equal(np.asarray(out["x"]), np.ones((3, 2)))
+    g = dict(x=jnp.array([[3.0, 0.0], [0.1, 0.2], [0.0, 0.0]]), y=jnp.array([4.0, 0.2, 0.0]),
+             n=np.zeros(3, jax.dtypes.float0))
+    (ct,) = vjp(g)
+    norms = np.sqrt(np.sum(np.asarray(ct["x"]) ** 2, axis=1) + np.asarray(ct["y"]) ** 2)
+    np.testing.assert_allclose(norms, [1.0, 0.3, 0.0], rtol=1e-6)
+    np.testing.assert_allclose(np.asarray(ct["x"])[0], [0.6, 0.0], rtol=1e-6)  # direction kept
+    np.testing.assert_array_equal(np.asarray(ct["x"])[1], np.asarray(g["x"])[1])
+    # The probe's cotangent reads each row's norm before the clip.
+    _, vjp = jax.vjp(lambda t, p: apg.clip_rows(t, 1.0, p), tree, jnp.zeros(3))
+    ct, norm = vjp((g, jnp.zeros(3)))
+    np.testing.assert_allclose(np.asarray(norm), [5.0, 0.3, 0.0], rtol=1e-6)
+    np.testing.assert_allclose(np.asarray(ct["y"]), [0.8, 0.2, 0.0], rtol=1e-6)
+
+
+def test_state_grad_clip_bounds_the_window_gradient_only_through_later_steps():
+    """A loose bound leaves the window's gradient as it was; a tight one shrinks it and
+    keeps it finite; the loss itself (the forward pass) is unchanged by either; the
+    iteration logs the cotangents' size and the share clipped."""
+    env = PointReach(horizon=40)
+    grads, losses = [], []
+    for clip in (0.0, 1e6, 1e-4):
+        cfg = apg.APGConfig(envs=6, horizon=10, value_sizes=(8,), value_batches=2,
+                            state_grad_clip=clip)
+        learner = apg.SHAC(env, toy_agent(env), cfg)
+        st = learner.init(jax.random.PRNGKey(5), warmup_steps=3)
+        (loss, _), g = jax.value_and_grad(learner.window, has_aux=True)(st.actor, st)
+        losses.append(float(loss))
+        grads.append(float(jnp.sqrt(sum(jnp.sum(x ** 2) for x in jax.tree_util.tree_leaves(g)))))
+    assert losses[0] == losses[1] == losses[2]
+    np.testing.assert_allclose(grads[1], grads[0], rtol=1e-6)
+    assert 0.0 < grads[2] < 0.9 * grads[0], grads
+    _, stats = learner.iteration(st)
+    assert float(stats["state_grad_max"]) > 1e-4 and float(stats["state_grad_clipped"]) > 0.5
+    assert float(stats["state_grad_median"]) <= float(stats["state_grad_max"])
+
+
 @pytest.mark.parametrize("field,value", [("envs", 0), ("gamma", 1.5), ("value_batches", 7),
-                                         ("target_alpha", 1.0), ("value_sizes", ())])
+                                         ("target_alpha", 1.0), ("value_sizes", ()),
+                                         ("state_grad_clip", -1.0)])
 def test_bad_settings_name_the_field(field, value):
     with pytest.raises(ValueError, match=f"apg.{field}"):
         apg.APGConfig(**{field: value}).validate()

@@ -28,6 +28,14 @@ fresh initialisation or from ``--actor SOURCE`` (``pretrained:NAME``, ``RUN_DIR:
 Observations are normalised by running statistics updated after each window (as in
 SHAC), from the source's normaliser with ``--actor``.
 
+Stiff contact makes a few envs' backward signal explode: in a CPU window whose median env
+sent back a state cotangent of norm ~1 per step, one env's reached 1e14 across a touchdown,
+and after the global clip of the actor's gradient that one env sets its direction.
+``state_grad_clip`` bounds each env's state cotangent per control step (SHAC's humanoid
+needs no such bound; its contact is softer). Every window logs the cotangents' median,
+maximum and the share clipped (``state_grad_*`` in ``apg.csv``), read through
+:func:`clip_rows`'s probes, whether the bound is on or not.
+
 Broken physics is never learned from: a window in which any env reached a non-finite or
 implausible state updates neither the actor (its gradient is not trusted, and is usually
 NaN) nor the normaliser, and its broken steps are left out of V's targets; both are
@@ -69,6 +77,10 @@ class APGConfig:
     target_alpha: float = 0.2  # target V <- alpha target + (1 - alpha) V, each window
     remat: bool = True  # recompute each control step in the backward pass (memory)
     bootstrap: bool = True  # V closes the windows in the actor's loss; False: plain truncated APG
+    # Largest norm of each env's state cotangent (d future return / d state) carried back
+    # into a control step; 0: unbounded. One touchdown's stiff contact then cannot
+    # dominate the window's gradient (the forward pass is untouched).
+    state_grad_clip: float = 0.0
 
     def validate(self):
         def need(ok, field, what):
@@ -87,6 +99,7 @@ class APGConfig:
         need(len(self.value_sizes) >= 1 and all(int(s) >= 1 for s in self.value_sizes),
              "value_sizes", "must be one or more positive layer widths")
         need(0.0 <= self.target_alpha < 1.0, "target_alpha", "must be in [0, 1)")
+        need(self.state_grad_clip >= 0.0, "state_grad_clip", "must be >= 0 (0: off)")
 
 
 @struct.dataclass
@@ -122,6 +135,44 @@ def lambda_returns(reward, value_next, terminated, truncated, gamma, lam):
     return g
 
 
+def clip_rows(tree, max_norm: float, probe=None):
+    """The identity in the forward pass; in the backward pass each row's cotangent (the
+    leading axis: one env) is scaled to a global norm of at most ``max_norm`` (``inf``:
+    left as it is), over every floating leaf of ``tree`` (integer leaves have no
+    cotangent and pass). With ``probe`` (zeros, one per row) the result is ``(tree,
+    probe)`` and the cotangent of ``probe`` is each row's norm before the clip: the
+    gradient with respect to the probes reads the backward signal without changing it."""
+    import jax
+    import jax.numpy as jnp
+
+    def inexact(x):
+        return jnp.issubdtype(x.dtype, jnp.inexact)
+
+    def clipped(g):
+        leaves = [x for x in jax.tree_util.tree_leaves(g) if inexact(x)]
+        norm = jnp.sqrt(sum(jnp.sum(jnp.square(x.reshape(x.shape[0], -1)), axis=1) for x in leaves))
+        scale = jnp.where(norm > max_norm, max_norm / jnp.where(norm > 0, norm, 1.0), 1.0)
+        rows = lambda x: x * scale.reshape((-1,) + (1,) * (x.ndim - 1)).astype(x.dtype)  # noqa: E731
+        return jax.tree_util.tree_map(lambda x: rows(x) if inexact(x) else x, g), norm
+
+    @jax.custom_vjp
+    def ident(t, p):
+        return t, p
+
+    def fwd(t, p):
+        return (t, p), None
+
+    def bwd(_, g):
+        ct, norm = clipped(g[0])
+        return ct, norm.astype(g[1].dtype)
+
+    ident.defvjp(fwd, bwd)
+    if probe is None:
+        leaf = next(x for x in jax.tree_util.tree_leaves(tree) if inexact(x))
+        return ident(tree, jnp.zeros(leaf.shape[:1], leaf.dtype))[0]
+    return ident(tree, probe)
+
+
 class SHAC:
     """The learner: ``init_seeds`` and ``iterations`` (one window, every seed, one call)."""
 
@@ -151,16 +202,23 @@ class SHAC:
 
         control_step = jax.checkpoint(control) if cfg.remat else control
 
-        def window(actor, st):
-            """The actor's loss over one window, and what V and the log need."""
-            def body(carry, _):
+        clip = cfg.state_grad_clip if cfg.state_grad_clip > 0 else float("inf")
+
+        def window(actor, st, probes=None):
+            """The actor's loss over one window, and what V and the log need. The gradient
+            with respect to ``probes`` ((horizon, envs) zeros) is the norm of each env's
+            state cotangent after each step, before ``state_grad_clip``."""
+            def body(carry, probe):
                 s, disc, acc, total = carry
-                new = control_step(actor, st.norm, s)
-                info = new.info
+                out = control_step(actor, st.norm, s)
+                # The carried state's cotangent bounds what later steps send back through
+                # this one; this step's own reward and bootstrap reach its physics unclipped.
+                new, _ = clip_rows(out, clip, probe)
+                info = out.info
                 broken = ((info["nonfinite"] + info["implausible"])
                           > (s.info["nonfinite"] + s.info["implausible"]))
                 term, trunc = info["terminated"], info["truncated"]
-                r = jnp.where(broken, 0.0, new.reward)
+                r = jnp.where(broken, 0.0, out.reward)
                 v_next = value(st.value_target, st.norm, info["final_obs"])
                 v_next = jnp.where(broken, 0.0, v_next)
                 boot = v_next if cfg.bootstrap else 0.0
@@ -177,8 +235,10 @@ class SHAC:
                 return (new, disc, acc, total), rec
 
             zero = jnp.zeros(N)
+            if probes is None:
+                probes = jnp.zeros((T, N))
             (s, disc, acc, total), rec = jax.lax.scan(
-                body, (st.envs, jnp.ones(N), zero, zero), None, length=T)
+                body, (st.envs, jnp.ones(N), zero, zero), probes)
             # Episodes still running: the rest of their return is V's.
             if cfg.bootstrap:
                 total = total + disc * value(st.value_target, st.norm, s.obs)
@@ -212,7 +272,8 @@ class SHAC:
 
         def iteration(st: APGState):
             key, k_val = jax.random.split(st.key)
-            (loss, (envs, rec)), grad = jax.value_and_grad(window, has_aux=True)(st.actor, st)
+            (loss, (envs, rec)), (grad, state_grad) = jax.value_and_grad(
+                window, argnums=(0, 2), has_aux=True)(st.actor, st, jnp.zeros((T, N)))
             gnorm = optax.global_norm(grad)
             broken = jnp.sum(rec["broken"].astype(jnp.int32))
             trust = (broken == 0) & jnp.isfinite(gnorm) & jnp.isfinite(loss)
@@ -238,6 +299,8 @@ class SHAC:
                          falls=jnp.sum(rec["terminated"] * ~rec["broken"]),
                          truncations=jnp.sum(rec["truncated"]), broken=broken,
                          actor_loss=loss, grad_norm=gnorm, value_loss=value_loss,
+                         state_grad_median=jnp.median(state_grad), state_grad_max=jnp.max(state_grad),
+                         state_grad_clipped=jnp.mean((state_grad > clip).astype(jnp.float32)),
                          value_mean=jnp.mean(value(value_p, norm, rec["obs"])),
                          target_mean=target_mean,
                          reward_mean=jnp.sum(jnp.where(rec["broken"], 0.0, rec["reward"])) / (N * T))

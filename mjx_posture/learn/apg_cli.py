@@ -19,7 +19,8 @@ from mjx_posture.learn import apg as _apg
 
 CSV_FIELDS = ("iteration", "seed", "env_steps", "episodes", "standing_time_mean",
               "episode_return_mean", "falls", "truncations", "broken", "skipped", "actor_loss",
-              "grad_norm", "value_loss", "value_mean", "target_mean", "reward_mean", "wall_s",
+              "grad_norm", "state_grad_median", "state_grad_max", "state_grad_clipped",
+              "value_loss", "value_mean", "target_mean", "reward_mean", "wall_s",
               "env_steps_per_s")
 
 
@@ -45,6 +46,9 @@ def parse_args(argv=None):
     ap.add_argument("--value-iters", type=int, default=d.value_iters)
     ap.add_argument("--value-batches", type=int, default=d.value_batches)
     ap.add_argument("--target-alpha", type=float, default=d.target_alpha)
+    ap.add_argument("--state-grad-clip", type=float, default=d.state_grad_clip, metavar="NORM",
+                    help="bound each env's state cotangent per control step at this norm, so one "
+                         "touchdown cannot dominate a window's gradient (0: off)")
     ap.add_argument("--no-remat", action="store_true",
                     help="keep every physics step's intermediates for the backward pass "
                          "(faster, much more memory)")
@@ -123,7 +127,8 @@ def main(argv=None):
     cfg = APGConfig(envs=args.envs, horizon=args.horizon, gamma=args.gamma, lam=args.lam,
                     actor_lr=args.actor_lr, value_lr=args.value_lr, grad_clip=args.grad_clip,
                     value_iters=args.value_iters, value_batches=args.value_batches,
-                    target_alpha=args.target_alpha, remat=not args.no_remat)
+                    target_alpha=args.target_alpha, remat=not args.no_remat,
+                    state_grad_clip=args.state_grad_clip)
     try:
         cfg.validate()
         train_cfg = cfgmod.load(args.config, args.overrides)
