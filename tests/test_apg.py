@@ -177,7 +177,7 @@ def test_state_grad_clip_bounds_the_window_gradient_only_through_later_steps():
 
 @pytest.mark.parametrize("field,value", [("envs", 0), ("gamma", 1.5), ("value_batches", 7),
                                          ("target_alpha", 1.0), ("value_sizes", ()),
-                                         ("state_grad_clip", -1.0)])
+                                         ("state_grad_clip", -1.0), ("betas", (0.9, 1.0))])
 def test_bad_settings_name_the_field(field, value):
     with pytest.raises(ValueError, match=f"apg.{field}"):
         apg.APGConfig(**{field: value}).validate()

@@ -70,6 +70,7 @@ class APGConfig:
     lam: float = 0.95  # TD(lambda) of V's targets
     actor_lr: float = 2e-3
     value_lr: float = 2e-3
+    betas: tuple = (0.9, 0.999)  # Adam's, actor and V (SHAC's humanoids: 0.7, 0.95)
     grad_clip: float = 1.0  # global norm of the actor's gradient
     value_iters: int = 16  # Adam steps on V per window
     value_batches: int = 4  # minibatches the window's samples are split into
@@ -93,6 +94,8 @@ class APGConfig:
         need(self.actor_lr > 0, "actor_lr", "must be > 0")
         need(self.value_lr > 0, "value_lr", "must be > 0")
         need(self.grad_clip > 0, "grad_clip", "must be > 0")
+        need(len(self.betas) == 2 and all(0.0 <= float(b) < 1.0 for b in self.betas), "betas",
+             "must be two numbers in [0, 1) (Adam's b1, b2)")
         need(self.value_iters >= 1, "value_iters", "must be >= 1")
         need(self.value_batches >= 1 and (self.envs * self.horizon) % self.value_batches == 0,
              "value_batches", f"must be >= 1 and divide envs x horizon = {self.envs * self.horizon}")
@@ -188,8 +191,10 @@ class SHAC:
         self.env, self.agent, self.cfg = env, agent, cfg
         self.value_net = nn.Sequential([MLP(tuple(int(s) for s in cfg.value_sizes), "relu"),
                                         nn.Dense(1)])
-        self.actor_tx = optax.chain(optax.clip_by_global_norm(cfg.grad_clip), optax.adam(cfg.actor_lr))
-        self.value_tx = optax.adam(cfg.value_lr)
+        b1, b2 = (float(b) for b in cfg.betas)
+        self.actor_tx = optax.chain(optax.clip_by_global_norm(cfg.grad_clip),
+                                    optax.adam(cfg.actor_lr, b1=b1, b2=b2))
+        self.value_tx = optax.adam(cfg.value_lr, b1=b1, b2=b2)
         N, T = cfg.envs, cfg.horizon
         step = jax.vmap(env.step)
 

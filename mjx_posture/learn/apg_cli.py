@@ -42,6 +42,8 @@ def parse_args(argv=None):
     ap.add_argument("--lam", type=float, default=d.lam)
     ap.add_argument("--actor-lr", type=float, default=d.actor_lr)
     ap.add_argument("--value-lr", type=float, default=d.value_lr)
+    ap.add_argument("--betas", type=float, nargs=2, default=list(d.betas), metavar=("B1", "B2"),
+                    help="Adam's betas for the actor and V (SHAC's humanoids: 0.7 0.95)")
     ap.add_argument("--grad-clip", type=float, default=d.grad_clip)
     ap.add_argument("--value-iters", type=int, default=d.value_iters)
     ap.add_argument("--value-batches", type=int, default=d.value_batches)
@@ -128,7 +130,7 @@ def main(argv=None):
                     actor_lr=args.actor_lr, value_lr=args.value_lr, grad_clip=args.grad_clip,
                     value_iters=args.value_iters, value_batches=args.value_batches,
                     target_alpha=args.target_alpha, remat=not args.no_remat,
-                    state_grad_clip=args.state_grad_clip)
+                    state_grad_clip=args.state_grad_clip, betas=tuple(args.betas))
     try:
         cfg.validate()
         train_cfg = cfgmod.load(args.config, args.overrides)
