@@ -46,3 +46,7 @@ def test_learning_curves_are_drawn_from_the_learners_csv_files(tmp_path):
                      standing_time_mean=0.0 if i % 3 == 0 else 1.0 + 0.01 * i) for i in range(1, 41) for s in (0, 1)]
     a_csv = _write(tmp_path / "apg.csv", list(apg_rows[0]), apg_rows)
     assert plots.apg_curve(a_csv, tmp_path / "apg.png").read_bytes()[:4] == PNG
+    for r in apg_rows:  # a log with the state cotangents: the lower panel
+        r.update(state_grad_median=1.0 + r["iteration"], state_grad_max=1e3, state_grad_clipped=0.1)
+    a_csv = _write(tmp_path / "apg2.csv", list(apg_rows[0]), apg_rows)
+    assert plots.apg_curve(a_csv, tmp_path / "apg2.png").read_bytes()[:4] == PNG

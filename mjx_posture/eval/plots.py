@@ -234,12 +234,19 @@ def apg_curve(csv_path: Path, out: Path, title: str = "", every: int = 10) -> Pa
     """Mean standing time of the training episodes that ended in each block of ``every``
     iterations (episode-weighted) against env steps, one line per seed (``apg.csv`` of
     :mod:`mjx_posture.learn.apg`). SHAC's actor is deterministic: the episodes are the
-    learning policy's own, under the env's noise."""
+    learning policy's own, under the env's noise. Where the log has the state cotangents
+    (``state_grad_median``), a lower panel shows their median and the share clipped per
+    block."""
     plt = _plt()
     by_seed = _rows_by(csv_path, "seed")
-    fig, ax = plt.subplots(figsize=(7, 3.6))
+    grads = all((rows[0].get("state_grad_median") or "") != "" for rows in by_seed.values())
+    if grads:
+        fig, (ax, low) = plt.subplots(2, 1, figsize=(7, 5.4), sharex=True,
+                                      gridspec_kw=dict(height_ratios=(2, 1)))
+    else:
+        fig, ax = plt.subplots(figsize=(7, 3.6))
     for i, (seed, rows) in enumerate(by_seed.items()):
-        x, y = [], []
+        x, y, gx, med, clipped = [], [], [], [], []
         for j in range(0, len(rows), every):
             block = rows[j:j + every]
             n = np.array([float(r["episodes"]) for r in block])
@@ -247,9 +254,22 @@ def apg_curve(csv_path: Path, out: Path, title: str = "", every: int = 10) -> Pa
                 st = np.array([float(r["standing_time_mean"]) for r in block])
                 x.append(int(block[-1]["env_steps"]))
                 y.append(float((st * n).sum() / n.sum()))
+            if grads:
+                gx.append(int(block[-1]["env_steps"]))
+                med.append(float(np.median([float(r["state_grad_median"]) for r in block])))
+                clipped.append(float(np.mean([float(r["state_grad_clipped"]) for r in block])))
         ax.plot(x, y, color=f"C{i % 10}", lw=1, label=f"seed {seed}")
-    return _save_curve(plt, fig, ax, out, "env steps per seed", "standing (s), training episodes",
-                       title or f"SHAC: {len(by_seed)} seed(s)")
+        if grads:
+            low.semilogy(gx, med, color=f"C{i % 10}", lw=1)
+            if max(clipped) > 0:
+                low.semilogy(gx, np.maximum(clipped, 1e-3), color=f"C{i % 10}", lw=1, ls=":")
+    if grads:
+        low.set_ylabel("state cotangent\nmedian (-), clipped (:)", fontsize=8)
+        low.grid(alpha=0.3)
+        ax.set_xlabel("")
+        low.set_xlabel("env steps per seed")
+    return _save_curve(plt, fig, ax, out, "" if grads else "env steps per seed",
+                       "standing (s), training episodes", title or f"SHAC: {len(by_seed)} seed(s)")
 
 
 def _rows_by(csv_path: Path, key: str) -> dict:
