@@ -133,6 +133,26 @@ def test_a_broken_window_updates_neither_actor_nor_normaliser():
     assert np.isfinite(float(stats["value_loss"]))
 
 
+def test_frozen_normaliser_and_value_warmup():
+    """``update_norm=False``: the normaliser never moves. ``value_warmup=2``: the actor
+    waits two windows while V learns, then trains."""
+    env = PointReach(horizon=40)
+    cfg = apg.APGConfig(envs=8, horizon=6, value_sizes=(16,), value_batches=2, value_iters=2,
+                        update_norm=False, value_warmup=2)
+    learner = apg.SHAC(env, toy_agent(env), cfg)
+    st = learner.init(jax.random.PRNGKey(3), warmup_steps=2)
+    copy = lambda t: jax.tree_util.tree_map(np.array, t)  # noqa: E731  (the state is donated)
+    mean0, actor0, value0 = np.array(st.norm.mean), copy(st.actor), copy(st.value)
+    same = lambda a, b: all(np.array_equal(x, np.asarray(y)) for x, y in  # noqa: E731
+                            zip(jax.tree_util.tree_leaves(a), jax.tree_util.tree_leaves(b)))
+    for _ in range(2):
+        st, _ = learner.iteration(st)
+    assert same(actor0, st.actor) and not same(value0, st.value) and int(st.skipped) == 0
+    st, _ = learner.iteration(st)
+    assert not same(actor0, st.actor)
+    np.testing.assert_array_equal(mean0, np.asarray(st.norm.mean))
+
+
 def test_clip_rows_bounds_each_rows_cotangent_and_nothing_else():
     """Forward: the identity. Backward: each row (env) scaled to norm <= c over all its
     floating leaves together; rows already inside pass unchanged; integers pass."""
@@ -177,7 +197,8 @@ def test_state_grad_clip_bounds_the_window_gradient_only_through_later_steps():
 
 @pytest.mark.parametrize("field,value", [("envs", 0), ("gamma", 1.5), ("value_batches", 7),
                                          ("target_alpha", 1.0), ("value_sizes", ()),
-                                         ("state_grad_clip", -1.0), ("betas", (0.9, 1.0))])
+                                         ("state_grad_clip", -1.0), ("betas", (0.9, 1.0)),
+                                         ("value_warmup", -1)])
 def test_bad_settings_name_the_field(field, value):
     with pytest.raises(ValueError, match=f"apg.{field}"):
         apg.APGConfig(**{field: value}).validate()

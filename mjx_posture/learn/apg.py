@@ -26,7 +26,8 @@ with parallel differentiable simulation"):
 The actor is the paper's modular actor of ``--config`` (its networks and env), from a
 fresh initialisation or from ``--actor SOURCE`` (``pretrained:NAME``, ``RUN_DIR:NAME``).
 Observations are normalised by running statistics updated after each window (as in
-SHAC), from the source's normaliser with ``--actor``.
+SHAC), from the source's normaliser with ``--actor``; ``update_norm=False``
+(``--freeze-norm``) keeps the start's, as anchored DDPG keeps the clone's.
 
 Stiff contact makes a few envs' backward signal explode: in a CPU window whose median env
 sent back a state cotangent of norm ~1 per step, one env's reached 1e14 across a touchdown,
@@ -78,6 +79,10 @@ class APGConfig:
     target_alpha: float = 0.2  # target V <- alpha target + (1 - alpha) V, each window
     remat: bool = True  # recompute each control step in the backward pass (memory)
     bootstrap: bool = True  # V closes the windows in the actor's loss; False: plain truncated APG
+    # Update the observation normaliser after each window. Off: it stays the start's
+    # (a fine-tuned clone keeps its own; under noise its statistics would move, RESULTS.md).
+    update_norm: bool = True
+    value_warmup: int = 0  # first windows in which only V learns (the actor, e.g. a clone, waits for it)
     # Largest norm of each env's state cotangent (d future return / d state) carried back
     # into a control step; 0: unbounded. One touchdown's stiff contact then cannot
     # dominate the window's gradient (the forward pass is untouched).
@@ -103,6 +108,7 @@ class APGConfig:
              "value_sizes", "must be one or more positive layer widths")
         need(0.0 <= self.target_alpha < 1.0, "target_alpha", "must be in [0, 1)")
         need(self.state_grad_clip >= 0.0, "state_grad_clip", "must be >= 0 (0: off)")
+        need(self.value_warmup >= 0, "value_warmup", "must be >= 0 windows")
 
 
 @struct.dataclass
@@ -284,14 +290,15 @@ class SHAC:
             trust = (broken == 0) & jnp.isfinite(gnorm) & jnp.isfinite(loss)
             upd, opt = self.actor_tx.update(grad, st.actor_opt, st.actor)
             new_actor = optax.apply_updates(st.actor, upd)
-            pick = lambda new, old: jax.tree_util.tree_map(  # noqa: E731
-                lambda a, b: jnp.where(trust, a, b), new, old)
-            actor, actor_opt = pick(new_actor, st.actor), pick(opt, st.actor_opt)
+            pick = lambda new, old, ok=trust: jax.tree_util.tree_map(  # noqa: E731
+                lambda a, b: jnp.where(ok, a, b), new, old)
+            learn = trust & (st.iteration >= cfg.value_warmup)
+            actor, actor_opt = pick(new_actor, st.actor, learn), pick(opt, st.actor_opt, learn)
             value_p, value_opt, value_loss, target_mean = fit_value(st, rec, k_val)
             a = cfg.target_alpha
             value_target = jax.tree_util.tree_map(lambda t, v: a * t + (1 - a) * v,
                                                   st.value_target, value_p)
-            norm = pick(st.norm.update(rec["obs"]), st.norm)
+            norm = pick(st.norm.update(rec["obs"]), st.norm) if cfg.update_norm else st.norm
             ended = rec["done"]
             n_end = jnp.sum(ended.astype(jnp.float32))
 

@@ -51,6 +51,10 @@ def parse_args(argv=None):
     ap.add_argument("--state-grad-clip", type=float, default=d.state_grad_clip, metavar="NORM",
                     help="bound each env's state cotangent per control step at this norm, so one "
                          "touchdown cannot dominate a window's gradient (0: off)")
+    ap.add_argument("--value-warmup", type=int, default=d.value_warmup, metavar="WINDOWS",
+                    help="first windows in which only V learns and the actor waits (a warm start)")
+    ap.add_argument("--freeze-norm", action="store_true",
+                    help="keep the observation normaliser as it starts (--actor's, or the warm-up's)")
     ap.add_argument("--no-remat", action="store_true",
                     help="keep every physics step's intermediates for the backward pass "
                          "(faster, much more memory)")
@@ -130,7 +134,8 @@ def main(argv=None):
                     actor_lr=args.actor_lr, value_lr=args.value_lr, grad_clip=args.grad_clip,
                     value_iters=args.value_iters, value_batches=args.value_batches,
                     target_alpha=args.target_alpha, remat=not args.no_remat,
-                    state_grad_clip=args.state_grad_clip, betas=tuple(args.betas))
+                    state_grad_clip=args.state_grad_clip, betas=tuple(args.betas),
+                    update_norm=not args.freeze_norm, value_warmup=args.value_warmup)
     try:
         cfg.validate()
         train_cfg = cfgmod.load(args.config, args.overrides)
