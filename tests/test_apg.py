@@ -204,6 +204,16 @@ def test_bad_settings_name_the_field(field, value):
         apg.APGConfig(**{field: value}).validate()
 
 
+def test_cli_flags_reach_the_learner():
+    d = apg_cli.learner_config(apg_cli.parse_args([]))
+    assert d == apg.APGConfig(envs=d.envs) and d.bootstrap and d.update_norm
+    cfg = apg_cli.learner_config(apg_cli.parse_args(
+        ["--no-bootstrap", "--freeze-norm", "--value-warmup", "5", "--state-grad-clip", "10",
+         "--betas", "0.7", "0.95", "--no-remat"]))
+    assert (cfg.bootstrap, cfg.update_norm, cfg.value_warmup, cfg.state_grad_clip, cfg.betas,
+            cfg.remat) == (False, False, 5, 10.0, (0.7, 0.95), False)
+
+
 def test_cli_rejects_a_mismatched_actor(tmp_path):
     """--actor must fit --config's networks: the shipped clone is the paper's actor (8
     sub-policies), this config's has 2."""

@@ -53,6 +53,8 @@ def parse_args(argv=None):
                          "touchdown cannot dominate a window's gradient (0: off)")
     ap.add_argument("--value-warmup", type=int, default=d.value_warmup, metavar="WINDOWS",
                     help="first windows in which only V learns and the actor waits (a warm start)")
+    ap.add_argument("--no-bootstrap", action="store_true",
+                    help="leave V out of the actor's loss (plain truncated APG; V is still fitted and logged)")
     ap.add_argument("--freeze-norm", action="store_true",
                     help="keep the observation normaliser as it starts (--actor's, or the warm-up's)")
     ap.add_argument("--no-remat", action="store_true",
@@ -66,6 +68,17 @@ def parse_args(argv=None):
     ap.add_argument("--budget-s", type=float, default=None, metavar="SECONDS",
                     help="stop (checkpointed, resumable) after the iteration that passes this wall time")
     return ap.parse_args(argv)
+
+
+def learner_config(args) -> APGConfig:
+    """The command line's learner settings."""
+    return APGConfig(envs=args.envs, horizon=args.horizon, gamma=args.gamma, lam=args.lam,
+                     actor_lr=args.actor_lr, value_lr=args.value_lr, grad_clip=args.grad_clip,
+                     value_iters=args.value_iters, value_batches=args.value_batches,
+                     target_alpha=args.target_alpha, remat=not args.no_remat,
+                     state_grad_clip=args.state_grad_clip, betas=tuple(args.betas),
+                     update_norm=not args.freeze_norm, value_warmup=args.value_warmup,
+                     bootstrap=not args.no_bootstrap)
 
 
 POLICY_CHECKPOINT = "apg"
@@ -130,12 +143,7 @@ def main(argv=None):
 
     if args.seeds < 1:
         raise SystemExit(f"--seeds must be >= 1, got {args.seeds}")
-    cfg = APGConfig(envs=args.envs, horizon=args.horizon, gamma=args.gamma, lam=args.lam,
-                    actor_lr=args.actor_lr, value_lr=args.value_lr, grad_clip=args.grad_clip,
-                    value_iters=args.value_iters, value_batches=args.value_batches,
-                    target_alpha=args.target_alpha, remat=not args.no_remat,
-                    state_grad_clip=args.state_grad_clip, betas=tuple(args.betas),
-                    update_norm=not args.freeze_norm, value_warmup=args.value_warmup)
+    cfg = learner_config(args)
     try:
         cfg.validate()
         train_cfg = cfgmod.load(args.config, args.overrides)
