@@ -32,8 +32,8 @@ SHAC), from the source's normaliser with ``--actor``; ``update_norm=False``
 Stiff contact makes a few envs' backward signal explode: in a CPU window whose median env
 sent back a state cotangent of norm ~1 per step, one env's reached 1e14 across a touchdown,
 and after the global clip of the actor's gradient that one env sets its direction.
-``state_grad_clip`` bounds each env's state cotangent per control step (SHAC's humanoid
-needs no such bound; its contact is softer). Every window logs the cotangents' median,
+``state_grad_clip`` bounds each env's state cotangent per control step (SHAC itself has
+no such bound). Every window logs the cotangents' median,
 maximum and the share clipped (``state_grad_*`` in ``apg.csv``), read through
 :func:`clip_rows`'s probes, whether the bound is on or not.
 
