@@ -266,7 +266,6 @@ def apg_curve(csv_path: Path, out: Path, title: str = "", every: int = 10) -> Pa
     if grads:
         low.set_ylabel("state cotangent\nmedian (-), clipped (:)", fontsize=8)
         low.grid(alpha=0.3)
-        ax.set_xlabel("")
         low.set_xlabel("env steps per seed")
     return _save_curve(plt, fig, ax, out, "" if grads else "env steps per seed",
                        "standing (s), training episodes", title or f"SHAC: {len(by_seed)} seed(s)")

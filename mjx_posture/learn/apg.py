@@ -290,15 +290,15 @@ class SHAC:
             trust = (broken == 0) & jnp.isfinite(gnorm) & jnp.isfinite(loss)
             upd, opt = self.actor_tx.update(grad, st.actor_opt, st.actor)
             new_actor = optax.apply_updates(st.actor, upd)
-            pick = lambda new, old, ok=trust: jax.tree_util.tree_map(  # noqa: E731
+            pick = lambda ok, new, old: jax.tree_util.tree_map(  # noqa: E731
                 lambda a, b: jnp.where(ok, a, b), new, old)
             learn = trust & (st.iteration >= cfg.value_warmup)
-            actor, actor_opt = pick(new_actor, st.actor, learn), pick(opt, st.actor_opt, learn)
+            actor, actor_opt = pick(learn, new_actor, st.actor), pick(learn, opt, st.actor_opt)
             value_p, value_opt, value_loss, target_mean = fit_value(st, rec, k_val)
             a = cfg.target_alpha
             value_target = jax.tree_util.tree_map(lambda t, v: a * t + (1 - a) * v,
                                                   st.value_target, value_p)
-            norm = pick(st.norm.update(rec["obs"]), st.norm) if cfg.update_norm else st.norm
+            norm = pick(trust, st.norm.update(rec["obs"]), st.norm) if cfg.update_norm else st.norm
             ended = rec["done"]
             n_end = jnp.sum(ended.astype(jnp.float32))
 
