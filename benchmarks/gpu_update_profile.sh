@@ -6,8 +6,9 @@
 #  2. where an update's time goes (update_profile.py: batch fit, kernel trace, precision
 #     and flat probes);
 #  3. the env step with its physics traced at float32 against the code before the pinning
-#     (_base/, optional), which took the caller's default precision.
-# QUICK=1 keeps steps 1 (per leaf and flat) and 3 only (~5 min). Repo root, cp312 wheels
+#     (_base/, optional), which took the caller's default precision;
+#  4. the env step's compile cost (benchmarks/compile_cost.py).
+# QUICK=1 keeps steps 1 (per leaf and flat), 3 and 4 only (~5 min). Repo root, cp312 wheels
 # in .whl/, OUT set.
 . benchmarks/gpu_setup.sh || exit
 T="benchmarks/train_throughput.py --config configs/iterative.yaml --chunk-steps 10 --repeats 2 --envs 512"
@@ -22,4 +23,7 @@ python3 $T --set ddpg.flat_updates=true --out $OUT/train_b4096_flat.json 2>&1 | 
 E="benchmarks/env_throughput.py --backend mjx --batch 4096 --steps 50 --repeats 2"
 python3 $E --out $OUT/env_exact.json 2>&1 | grep -v -i warp | tail -2
 [ -d _base ] && (cd _base && PYTHONPATH=/tmp/site:$PWD python3 $E --out $OUT/env_base.json 2>&1 | grep -v -i warp | tail -2)
+# 4. the step's program size, trace and compile time on the card (BENCHMARKS: 88 % of it
+#    is MJX's generic smooth pipeline; ~35 s on the 2-core CPU).
+python3 benchmarks/compile_cost.py --vmaps 1 --batch 4096 --out $OUT/compile_cost.json 2>&1 | grep -v -i warp | tail -1
 ls $OUT
