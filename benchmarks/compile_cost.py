@@ -2,8 +2,8 @@
 
 Every distinct compiled program that holds the physics (a training chunk, an ES
 generation, an evaluator, a rollout) traces and compiles the env step again, so this is
-the floor under each one's start-up: on a 2-core CPU it is most of the test suite's time,
-and on a GPU most of a short run's first minute. For the default env's ``step`` (and
+the floor under each one's start-up: on a 2-core CPU it is most of the test suite's time
+(BENCHMARKS.md; not measured on a GPU yet). For the default env's ``step`` (and
 ``vmap``-ped over a batch, and under ``--vmaps`` nested ``vmap``s, as an ES generation
 over seeds nests them) it reports:
 

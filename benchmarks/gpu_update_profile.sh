@@ -24,6 +24,6 @@ E="benchmarks/env_throughput.py --backend mjx --batch 4096 --steps 50 --repeats 
 python3 $E --out $OUT/env_exact.json 2>&1 | grep -v -i warp | tail -2
 [ -d _base ] && (cd _base && PYTHONPATH=/tmp/site:$PWD python3 $E --out $OUT/env_base.json 2>&1 | grep -v -i warp | tail -2)
 # 4. the step's program size, trace and compile time on the card (BENCHMARKS: 88 % of it
-#    is MJX's generic smooth pipeline; ~35 s on the 2-core CPU).
+#    is MJX's generic smooth pipeline; vmapped, 45 s to build on the 2-core CPU).
 python3 benchmarks/compile_cost.py --vmaps 1 --batch 4096 --out $OUT/compile_cost.json 2>&1 | grep -v -i warp | tail -1
 ls $OUT
