@@ -109,7 +109,7 @@ def test_lean_pipeline_equals_mjx_forward(models):
     @jax.jit  # one program for the three (on 2 cores ~20 s to compile, three: ~40 s)
     def run(d):
         full = mjx.fwd_velocity(mx, mjx.fwd_position(mx, d))
-        lean = physics._smooth_dynamics(mx, d)
+        lean = physics._smooth_dynamics(mx, d, M.make_info(m).tree)
         act = mjx.fwd_actuation(mx, mjx.fwd_position(mx, d.replace(ctrl=-f)))
         return full, lean, act
 
@@ -143,7 +143,7 @@ def test_contact_gradient_is_finite_with_a_foot_off_the_floor(models):
     assert np.any(depth > 0) and np.any(depth < 0)
 
     def total(qpos):
-        c = hc.sphere_forces_and_slopes(mx, physics._smooth_dynamics(mx, dx.replace(qpos=qpos)), sp, up)
+        c = hc.sphere_forces_and_slopes(mx, physics._smooth_dynamics(mx, dx.replace(qpos=qpos), M.make_info(m).tree), sp, up)
         return jnp.sum(c.qfrc) + jnp.sum(c.k_normal)
 
     g = np.asarray(jax.jit(jax.grad(total))(dx.qpos))
@@ -164,7 +164,7 @@ def test_fibre_step_slope_is_the_implicit_steps_own(env, step1):
     for _ in range(31):
         s = step1(s, act(s.obs))
     p, dt = env.params, float(env.mjx_model.opt.timestep)
-    L = jax.jit(lambda d: physics._smooth_dynamics(env.mjx_model, d).ten_length)(s.data)
+    L = jax.jit(lambda d: physics._smooth_dynamics(env.mjx_model, d, env.info.tree).ten_length)(s.data)
     a = mus.activation_step(act(s.obs), s.muscle.activation, dt, p)
     l0 = s.muscle.fibre_length
     step = jax.jit(lambda l: mus.fibre_step(L, l, a, dt, p))

@@ -4,6 +4,7 @@ From the bottom up:
 
 - :mod:`.model_facts`: the published model's numbers (bodies, joints, muscles, contact);
 - :mod:`.model`: the committed MJCF, as a MuJoCo and an MJX model with names resolved;
+- :mod:`.kinematics`: the joint tree's kinematics and tendon paths, unrolled;
 - :mod:`.muscle`: Thelen-2003 muscles; :mod:`.contact`: Hunt-Crossley feet;
 - :mod:`.physics`: one physics step and a control step of several;
 - :mod:`.observation`, :mod:`.scenario`: what an agent sees, and each env's test

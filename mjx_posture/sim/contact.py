@@ -29,6 +29,7 @@ import numpy as np
 from flax import struct
 from mujoco import mjx
 
+from mjx_posture.sim import kinematics as kin
 from mjx_posture.sim import model_facts as F
 from mjx_posture.sim.model import FOOT_GEOMS
 
@@ -45,6 +46,8 @@ class Spheres:
     body: np.ndarray  # (6,) body ids
     radius: np.ndarray  # (6,)
     foot: np.ndarray  # (6,) 0 = right, 1 = left
+    dofs: np.ndarray  # (6, nv) bool: the dofs that move each sphere's body
+    root: np.ndarray  # (6,) root body of each sphere's body
 
 
 def spheres(m: mujoco.MjModel) -> Spheres:
@@ -52,8 +55,9 @@ def spheres(m: mujoco.MjModel) -> Spheres:
     gid = np.array([mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_GEOM, n) for n in names])
     if np.any(gid < 0):
         raise KeyError(f"contact sphere geoms {names} missing from the MJCF")
-    return Spheres(gid, m.geom_bodyid[gid].copy(), m.geom_size[gid, 0].copy(),
-                   np.array([0, 0, 0, 1, 1, 1]))
+    body = m.geom_bodyid[gid].copy()
+    return Spheres(gid, body, m.geom_size[gid, 0].copy(), np.array([0, 0, 0, 1, 1, 1]),
+                   kin.tree_of(m).body_dofs[body], m.body_rootid[body].copy())
 
 
 def plane_normal(forward, lateral):
@@ -93,7 +97,7 @@ def sphere_forces_and_slopes(m: mjx.Model, d: mjx.Data, sp: Spheres, normal,
     radius = jnp.asarray(sp.radius, centres.dtype)
     depth = radius - (centres - point) @ normal
     contact_pt = centres - normal[None, :] * (radius - 0.5 * depth)[:, None]
-    jacp = jnp.stack([mjx.jac(m, d, contact_pt[i], int(sp.body[i]))[0] for i in range(6)])
+    jacp = kin.jacobians(d, contact_pt, sp.dofs, d.subtree_com[sp.root])  # mjx.jac's, (6, nv, 3)
     jac = jnp.swapaxes(jacp, 1, 2)  # (6, 3, nv)
     vel = jac @ d.qvel  # (6, 3) contact point velocities
     touching = depth > 0.0

@@ -52,6 +52,7 @@ from mujoco import mjx
 
 from mjx_posture import config as cfgmod
 from mjx_posture.sim import contact as hc
+from mjx_posture.sim import kinematics as kin
 from mjx_posture.sim import model as modelmod
 from mjx_posture.sim import muscle as mus
 from mjx_posture.sim import observation as obsmod
@@ -244,7 +245,7 @@ class PostureEnv:
         grf0 = jnp.zeros((2, 3), jnp.float32)
         d, ms, grf = jax.lax.fori_loop(0, self.config.substeps, body,
                                        (state.data, state.muscle, grf0))
-        d_kin = mjx.kinematics(m, d)
+        d_kin = kin.kinematics(m, d, self.info.tree)
         clean = self.observe(d_kin, d.qacc, ms.activation)
         obs = clean + sc.obs_sigma * jax.random.normal(k_obs, clean.shape)
         height = d.qpos[self.info.pelvis_ty_qpos]

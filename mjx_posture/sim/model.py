@@ -14,6 +14,7 @@ import mujoco
 import numpy as np
 from mujoco import mjx
 
+from mjx_posture.sim import kinematics as kin
 from mjx_posture.sim.model_facts import BODY_NAMES, COORDINATES, MUSCLE_NAMES
 
 ASSET = Path(__file__).parent.parent / "assets" / "gait14dof22musc.xml"
@@ -57,6 +58,7 @@ class ModelInfo:
     foot_geoms: np.ndarray  # (6,) contact-sphere geom ids, right then left
     linear_dofs: np.ndarray  # (3,) the pelvis translations
     angular_dofs: np.ndarray  # (11,) every rotational coordinate
+    tree: kin.Tree  # the joint tree's topology, for the unrolled kinematics
 
 
 def load_mj_model(substeps: int = 10, control_dt: float = 0.01, iterations: int = 4,
@@ -121,6 +123,7 @@ def make_info(m: mujoco.MjModel) -> ModelInfo:
                              for n in FOOT_GEOMS["r"] + FOOT_GEOMS["l"]]),
         linear_dofs=m.jnt_dofadr[m.jnt_type == mujoco.mjtJoint.mjJNT_SLIDE],
         angular_dofs=m.jnt_dofadr[m.jnt_type == mujoco.mjtJoint.mjJNT_HINGE],
+        tree=kin.tree_of(m),
     )
 
 

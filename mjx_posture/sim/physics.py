@@ -23,6 +23,7 @@ from mujoco.mjx._src import smooth as mjx_smooth
 from mujoco.mjx._src import support as mjx_support
 
 from mjx_posture.sim import contact as hc
+from mjx_posture.sim import kinematics as kin
 from mjx_posture.sim import model_facts as F
 from mjx_posture.sim import muscle as mus
 from mjx_posture.sim.model import ModelInfo
@@ -121,7 +122,7 @@ def physics_step(m: mjx.Model, info: ModelInfo, p: mus.MuscleParams,
         d = mjx.fwd_position(m, d)
         d = mjx.fwd_velocity(m, d)
     else:
-        d = _smooth_dynamics(m, d)
+        d = _smooth_dynamics(m, d, info.tree)
     force, dF_dL, dF_dv = tendon_forces_and_slopes(tendon, d, ms, p)
     qfrc, k_lim, c_lim = limit_forces(info, d, m.nv)
     ten_J = d._impl.ten_J
@@ -195,8 +196,9 @@ def spd_solve(a: jax.Array, b: jax.Array) -> jax.Array:
     return jnp.stack(x)
 
 
-def _smooth_dynamics(m: mjx.Model, d: mjx.Data) -> mjx.Data:
-    """MJX's fwd_position + fwd_velocity, less what this model never uses.
+def _smooth_dynamics(m: mjx.Model, d: mjx.Data, tree: kin.Tree) -> mjx.Data:
+    """MJX's fwd_position + fwd_velocity, less what this model never uses, with the
+    kinematics and tendons unrolled for its joint tree (:mod:`mjx_posture.sim.kinematics`).
 
     Valid when there are no MuJoCo contacts or other constraints, no joint or tendon
     springs, damping or armature, no cameras and no actuators of MuJoCo's own (the
@@ -206,9 +208,9 @@ def _smooth_dynamics(m: mjx.Model, d: mjx.Data) -> mjx.Data:
     bias (whose tendon Jacobian time derivative is the most expensive item there) and
     the factorisation of M (``physics_step`` factors its implicit step matrix instead).
     """
-    d = mjx_smooth.kinematics(m, d)
+    d = kin.kinematics(m, d, tree)
     d = mjx_smooth.com_pos(m, d)
-    d = mjx_smooth.tendon(m, d)
+    d = kin.tendon(m, d, tree)
     d = mjx_smooth.crb(m, d)
     d = d.tree_replace({"_impl.ten_velocity": d._impl.ten_J @ d.qvel})
     d = mjx_smooth.com_vel(m, d)

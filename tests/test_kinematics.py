@@ -1,0 +1,113 @@
+"""The unrolled kinematics, Jacobians and tendons (mjx_posture.sim.kinematics) against MJX's
+own functions and MuJoCo C, field by field."""
+
+from __future__ import annotations
+
+import copy
+
+import jax
+import jax.numpy as jnp
+import mujoco
+import numpy as np
+import pytest
+from mujoco import mjx
+from mujoco.mjx._src import smooth as mjx_smooth
+
+from mjx_posture.sim import contact as hc
+from mjx_posture.sim import kinematics as kin
+from mjx_posture.sim import model as M
+from mjx_posture.sim.scenario import floor_quat
+
+KIN_FIELDS = ("xanchor", "xaxis", "xpos", "xquat", "xmat", "xipos", "ximat", "geom_xpos",
+              "geom_xmat", "site_xpos", "site_xmat")
+TENDON_FIELDS = ("ten_J", "ten_wrapadr", "ten_wrapnum", "wrap_xpos", "wrap_obj")
+
+
+@pytest.fixture(scope="module")
+def model():
+    m = M.load_mj_model()
+    return m, mjx.put_model(m, impl="jax"), kin.tree_of(m)
+
+
+def poses(m, n=4, seed=0):
+    """Random poses far from the default (every joint +-1 rad or +-0.3 m) and speeds."""
+    rng = np.random.default_rng(seed)
+    qpos = m.qpos0 + rng.uniform(-1.0, 1.0, (n, m.nq)) * np.where(
+        m.jnt_type == mujoco.mjtJoint.mjJNT_SLIDE, 0.3, 1.0)
+    return qpos.astype(np.float32), rng.uniform(-2.0, 2.0, (n, m.nv)).astype(np.float32)
+
+
+def test_tree_matches_mjx_and_mujoco(model):
+    m, mx, tree = model
+    qpos, qvel = poses(m)
+    # A tilted floor moves through geom_quat, as the env's MuJoCo-contact mode does it.
+    mx = mx.replace(geom_quat=mx.geom_quat.at[0].set(floor_quat(jnp.asarray(0.1), jnp.asarray(-0.2))))
+    base = mjx.make_data(mx)
+
+    @jax.jit
+    @jax.vmap
+    def both(q, v):
+        d = base.replace(qpos=q, qvel=v)
+        ref = mjx_smooth.tendon(mx, mjx_smooth.com_pos(mx, mjx_smooth.kinematics(mx, d)))
+        ours = kin.tendon(mx, mjx_smooth.com_pos(mx, kin.kinematics(mx, d, tree)), tree)
+        pts = ours.geom_xpos[np.array([3, 8, 14])]
+        bodies = np.array([3, 6, 11])
+        jac_ref = jnp.stack([mjx.jac(mx, ours, pts[i], int(bodies[i]))[0] for i in range(3)])
+        jac = kin.jacobians(ours, pts, tree.body_dofs[bodies], ours.subtree_com[tree.root[bodies]])
+        return ref, ours, jac_ref, jac
+
+    with jax.default_matmul_precision("highest"):
+        ref, ours, jac_ref, jac = both(jnp.asarray(qpos), jnp.asarray(qvel))
+    for name in KIN_FIELDS + ("ten_length", "subtree_com", "cdof"):
+        np.testing.assert_allclose(np.asarray(getattr(ours, name)), np.asarray(getattr(ref, name)),
+                                   atol=2e-6, err_msg=name)
+    for name in TENDON_FIELDS:
+        np.testing.assert_allclose(np.asarray(getattr(ours._impl, name)),
+                                   np.asarray(getattr(ref._impl, name)), atol=2e-6, err_msg=name)
+    np.testing.assert_allclose(np.asarray(jac), np.asarray(jac_ref), atol=2e-6)
+    # And MuJoCo C in double precision, on the first pose.
+    m = copy.deepcopy(m)
+    m.geom_quat[0] = np.asarray(mx.geom_quat[0])
+    d = mujoco.MjData(m)
+    d.qpos[:], d.qvel[:] = qpos[0], qvel[0]
+    mujoco.mj_forward(m, d)
+    for name in ("xpos", "xquat", "geom_xpos", "site_xpos", "ten_length"):
+        np.testing.assert_allclose(np.asarray(getattr(ours, name))[0], getattr(d, name),
+                                   atol=5e-6, err_msg=name)
+    moment = np.asarray(ours._impl.ten_J)[0]
+    ten_J = np.zeros((m.ntendon, m.nv))
+    if d.ten_J.size == ten_J.size:  # dense in older MuJoCo, else sparse (its layout in m or d)
+        ten_J[:] = d.ten_J.reshape(ten_J.shape)
+    else:
+        lay = m if hasattr(m, "ten_J_rownnz") else d
+        mujoco.mju_sparse2dense(ten_J, d.ten_J, lay.ten_J_rownnz, lay.ten_J_rowadr, lay.ten_J_colind)
+    np.testing.assert_allclose(moment, ten_J, atol=5e-6)
+
+
+def test_contact_jacobians_are_the_tree_ones(model):
+    m, _, tree = model
+    sp = hc.spheres(m)
+    np.testing.assert_array_equal(sp.dofs, tree.body_dofs[sp.body])
+    # A heel is moved by the pelvis and its own leg's hip, knee and ankle, never the other's.
+    names = [mujoco.mj_id2name(m, mujoco.mjtObj.mjOBJ_JOINT, j) for j in np.nonzero(sp.dofs[0])[0]]
+    assert names == ["pelvis_tx", "pelvis_ty", "pelvis_tz", "pelvis_tilt", "pelvis_list",
+                     "pelvis_rotation", "hip_flexion_r", "hip_adduction_r", "knee_angle_r",
+                     "ankle_angle_r"]
+
+
+@pytest.mark.parametrize("xml, message", [
+    ("<body><freejoint/><geom size='.1'/></body>", "only hinge and slide joints"),
+    ("<body><joint type='ball'/><geom size='.1'/></body>", "only hinge and slide joints"),
+])
+def test_unsupported_models_are_refused_by_name(xml, message):
+    m = mujoco.MjModel.from_xml_string(f"<mujoco><worldbody>{xml}</worldbody></mujoco>")
+    with pytest.raises(ValueError, match=message):
+        kin.tree_of(m)
+
+
+def test_unsupported_tendons_are_refused_by_name():
+    xml = """<mujoco><worldbody><body><joint name='a' type='hinge'/><geom size='.1'/>
+      </body></worldbody><tendon><fixed name='t'><joint joint='a' coef='1'/></fixed></tendon>
+      </mujoco>"""
+    with pytest.raises(ValueError, match="only spatial tendons"):
+        kin.tree_of(mujoco.MjModel.from_xml_string(xml))
