@@ -1,5 +1,6 @@
-"""The unrolled kinematics, Jacobians and tendons (mjx_posture.sim.kinematics) against MJX's
-own functions and MuJoCo C, field by field."""
+"""The joint tree's pipeline (mjx_posture.sim.kinematics: kinematics, Jacobians, tendons;
+mjx_posture.sim.rigid_body: inertia and bias forces) against MJX's own functions and
+MuJoCo C, field by field."""
 
 from __future__ import annotations
 
@@ -16,11 +17,25 @@ from mujoco.mjx._src import smooth as mjx_smooth
 from mjx_posture.sim import contact as hc
 from mjx_posture.sim import kinematics as kin
 from mjx_posture.sim import model as M
+from mjx_posture.sim import rigid_body as rb
 from mjx_posture.sim.scenario import floor_quat
 
 KIN_FIELDS = ("xanchor", "xaxis", "xpos", "xquat", "xmat", "xipos", "ximat", "geom_xpos",
               "geom_xmat", "site_xpos", "site_xmat")
 TENDON_FIELDS = ("ten_J", "ten_wrapadr", "ten_wrapnum", "wrap_xpos", "wrap_obj")
+DYN_FIELDS = ("subtree_com", "cdof", "cvel", "cdof_dot")  # and below: cinert, crb, M, qfrc_bias
+
+
+def mjx_pipeline(mx, d):
+    d = mjx_smooth.com_pos(mx, mjx_smooth.kinematics(mx, d))
+    d = mjx_smooth.crb(mx, mjx_smooth.tendon(mx, d))
+    return mjx_smooth.rne(mx, mjx_smooth.com_vel(mx, d))
+
+
+def tree_pipeline(mx, d, tree):
+    d = rb.com_pos(mx, kin.kinematics(mx, d, tree), tree)
+    d = rb.crb(mx, kin.tendon(mx, d, tree), tree)
+    return rb.rne(mx, rb.com_vel(mx, d, tree), tree)
 
 
 @pytest.fixture(scope="module")
@@ -37,7 +52,7 @@ def poses(m, n=4, seed=0):
     return qpos.astype(np.float32), rng.uniform(-2.0, 2.0, (n, m.nv)).astype(np.float32)
 
 
-def test_tree_matches_mjx_and_mujoco(model):
+def test_tree_pipeline_matches_mjx_and_mujoco(model):
     m, mx, tree = model
     qpos, qvel = poses(m)
     # A tilted floor moves through geom_quat, as the env's MuJoCo-contact mode does it.
@@ -48,8 +63,7 @@ def test_tree_matches_mjx_and_mujoco(model):
     @jax.vmap
     def both(q, v):
         d = base.replace(qpos=q, qvel=v)
-        ref = mjx_smooth.tendon(mx, mjx_smooth.com_pos(mx, mjx_smooth.kinematics(mx, d)))
-        ours = kin.tendon(mx, mjx_smooth.com_pos(mx, kin.kinematics(mx, d, tree)), tree)
+        ref, ours = mjx_pipeline(mx, d), tree_pipeline(mx, d, tree)
         pts = ours.geom_xpos[np.array([3, 8, 14])]
         bodies = np.array([3, 6, 11])
         jac_ref = jnp.stack([mjx.jac(mx, ours, pts[i], int(bodies[i]))[0] for i in range(3)])
@@ -58,12 +72,18 @@ def test_tree_matches_mjx_and_mujoco(model):
 
     with jax.default_matmul_precision("highest"):
         ref, ours, jac_ref, jac = both(jnp.asarray(qpos), jnp.asarray(qvel))
-    for name in KIN_FIELDS + ("ten_length", "subtree_com", "cdof"):
+    for name in KIN_FIELDS + ("ten_length",) + DYN_FIELDS:
         np.testing.assert_allclose(np.asarray(getattr(ours, name)), np.asarray(getattr(ref, name)),
                                    atol=2e-6, err_msg=name)
     for name in TENDON_FIELDS:
         np.testing.assert_allclose(np.asarray(getattr(ours._impl, name)),
                                    np.asarray(getattr(ref._impl, name)), atol=2e-6, err_msg=name)
+    for name in ("cinert", "crb", "M"):  # kg m^2 to 75 kg: float32 rounding of ~1e-5 relative
+        np.testing.assert_allclose(np.asarray(getattr(ours._impl, name)),
+                                   np.asarray(getattr(ref._impl, name)), rtol=1e-5, atol=1e-5,
+                                   err_msg=name)
+    np.testing.assert_allclose(np.asarray(ours.qfrc_bias), np.asarray(ref.qfrc_bias),
+                               rtol=1e-5, atol=1e-4)
     np.testing.assert_allclose(np.asarray(jac), np.asarray(jac_ref), atol=2e-6)
     # And MuJoCo C in double precision, on the first pose.
     m = copy.deepcopy(m)
@@ -82,6 +102,13 @@ def test_tree_matches_mjx_and_mujoco(model):
         lay = m if hasattr(m, "ten_J_rownnz") else d
         mujoco.mju_sparse2dense(ten_J, d.ten_J, lay.ten_J_rownnz, lay.ten_J_rowadr, lay.ten_J_colind)
     np.testing.assert_allclose(moment, ten_J, atol=5e-6)
+    mass = np.zeros((m.nv, m.nv))
+    try:
+        mujoco.mj_fullM(m, d, mass)  # MuJoCo >= 3.5: (m, d, dst)
+    except TypeError:
+        mujoco.mj_fullM(m, mass, d.qM)
+    np.testing.assert_allclose(np.asarray(ours._impl.M)[0], mass, rtol=1e-5, atol=1e-5)
+    np.testing.assert_allclose(np.asarray(ours.qfrc_bias)[0], d.qfrc_bias, rtol=1e-5, atol=1e-4)
 
 
 def test_contact_jacobians_are_the_tree_ones(model):

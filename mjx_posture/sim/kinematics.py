@@ -97,6 +97,10 @@ class Tree:
     jnt_qpos: np.ndarray  # (njnt,) qpos index of each (scalar) joint
     body_dofs: np.ndarray  # (nbody, nv) bool: dof moves the body (ancestry)
     root: np.ndarray  # (nbody,) root body of each body's subtree
+    subtree: np.ndarray  # (nbody, nbody) 1.0 where the second body is in the first's subtree
+    dof_body: np.ndarray  # (nv,) body each dof moves
+    dof_jnt: np.ndarray  # (nv,) joint of each dof
+    dof_before: np.ndarray  # (nv, nv) bool: the second dof precedes the first on its chain
     # Tendons: each a polyline through sites; a "pair" is one straight segment.
     pair_site: np.ndarray  # (npair, 2) site ids at its two ends
     # +1 where the dof moves only the far end, -1 only the near one, 0 both or neither.
@@ -126,9 +130,18 @@ def tree_of(m: mujoco.MjModel) -> Tree:
     body_joints = tuple(tuple(range(m.body_jntadr[b], m.body_jntadr[b] + m.body_jntnum[b]))
                         for b in range(m.nbody))
     body_dofs = np.zeros((m.nbody, m.nv), bool)
+    subtree = np.eye(m.nbody, dtype=np.float32)
+    for b in range(m.nbody - 1, 0, -1):  # children come after parents: sum from the leaves
+        subtree[parent[b]] += subtree[b]
     for b in range(1, m.nbody):
         body_dofs[b] = body_dofs[parent[b]]
         body_dofs[b, [m.jnt_dofadr[j] for j in body_joints[b]]] = True
+    dof_before = np.zeros((m.nv, m.nv), bool)
+    for i in range(m.nv):
+        j = m.dof_parentid[i]
+        while j >= 0:
+            dof_before[i, j] = True
+            j = m.dof_parentid[j]
     pairs, tendon_of = [], []
     for t in range(m.ntendon):
         adr, num = m.tendon_adr[t], m.tendon_num[t]
@@ -148,7 +161,8 @@ def tree_of(m: mujoco.MjModel) -> Tree:
         parent=tuple(parent), body_joints=body_joints,
         hinge=tuple(bool(t == _HINGE) for t in m.jnt_type), jnt_qpos=m.jnt_qposadr.copy(),
         body_dofs=body_dofs,
-        root=m.body_rootid.copy(), pair_site=pair_site, pair_sign=pair_sign,
+        root=m.body_rootid.copy(), subtree=subtree, dof_body=m.dof_bodyid.copy(),
+        dof_jnt=m.dof_jntid.copy(), dof_before=dof_before, pair_site=pair_site, pair_sign=pair_sign,
         pair_root=pair_root[:, 0].copy(), pair_tendon=pair_tendon, wrap_site=m.wrap_objid.copy(),
         ten_wrapadr=m.tendon_adr.copy(), ten_wrapnum=m.tendon_num.copy())
 

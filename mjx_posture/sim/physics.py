@@ -19,13 +19,13 @@ import jax.numpy as jnp
 import numpy as np
 from flax import struct
 from mujoco import mjx
-from mujoco.mjx._src import smooth as mjx_smooth
 from mujoco.mjx._src import support as mjx_support
 
 from mjx_posture.sim import contact as hc
 from mjx_posture.sim import kinematics as kin
 from mjx_posture.sim import model_facts as F
 from mjx_posture.sim import muscle as mus
+from mjx_posture.sim import rigid_body as rb
 from mjx_posture.sim.model import ModelInfo
 
 # CoordinateLimitForce constants in SI (OpenSim's are per degree).
@@ -197,8 +197,9 @@ def spd_solve(a: jax.Array, b: jax.Array) -> jax.Array:
 
 
 def _smooth_dynamics(m: mjx.Model, d: mjx.Data, tree: kin.Tree) -> mjx.Data:
-    """MJX's fwd_position + fwd_velocity, less what this model never uses, with the
-    kinematics and tendons unrolled for its joint tree (:mod:`mjx_posture.sim.kinematics`).
+    """MJX's fwd_position + fwd_velocity, less what this model never uses, specialised
+    to its joint tree: kinematics and tendons unrolled (:mod:`mjx_posture.sim.kinematics`),
+    inertia and bias forces with static ancestry tables (:mod:`mjx_posture.sim.rigid_body`).
 
     Valid when there are no MuJoCo contacts or other constraints, no joint or tendon
     springs, damping or armature, no cameras and no actuators of MuJoCo's own (the
@@ -209,12 +210,12 @@ def _smooth_dynamics(m: mjx.Model, d: mjx.Data, tree: kin.Tree) -> mjx.Data:
     the factorisation of M (``physics_step`` factors its implicit step matrix instead).
     """
     d = kin.kinematics(m, d, tree)
-    d = mjx_smooth.com_pos(m, d)
+    d = rb.com_pos(m, d, tree)
     d = kin.tendon(m, d, tree)
-    d = mjx_smooth.crb(m, d)
+    d = rb.crb(m, d, tree)
     d = d.tree_replace({"_impl.ten_velocity": d._impl.ten_J @ d.qvel})
-    d = mjx_smooth.com_vel(m, d)
-    return mjx_smooth.rne(m, d)
+    d = rb.com_vel(m, d, tree)
+    return rb.rne(m, d, tree)
 
 
 def contact_forces_world(m: mjx.Model, d: mjx.Data) -> jax.Array:
