@@ -13,8 +13,9 @@ over seeds nests them) it reports:
 - ``by_function``: the equations by the innermost function of ``mjx_posture`` or
   ``mujoco`` that made them, the largest first.
 
-``--solver lapack`` swaps the step matrix's unrolled Cholesky
-(:func:`mjx_posture.sim.physics.spd_solve`) for the library one, to see its share.
+``--solver unrolled`` or ``lapack`` forces one of the step matrix's two Cholesky solves
+(:func:`mjx_posture.sim.physics.spd_solve` takes LAPACK's on a CPU and the unrolled one
+elsewhere), to see its share.
 
 Examples:
   python benchmarks/compile_cost.py --out compile_cost.json
@@ -95,7 +96,9 @@ def main(argv=None) -> int:
     ap.add_argument("--vmaps", type=int, nargs="+", default=[0, 1],
                     help="nested vmaps around the step, one measurement each (default 0 1)")
     ap.add_argument("--batch", type=int, default=4, help="size of each vmapped axis")
-    ap.add_argument("--solver", choices=["unrolled", "lapack"], default="unrolled")
+    ap.add_argument("--solver", choices=["auto", "unrolled", "lapack"], default="auto",
+                    help="the step matrix's Cholesky: auto (as shipped: LAPACK on a CPU, "
+                         "unrolled elsewhere), or either one forced")
     ap.add_argument("--no-compile", action="store_true", help="trace and lower only")
     ap.add_argument("--top", type=int, default=15, help="functions listed per measurement")
     ap.add_argument("--out", type=Path, default=None, help="JSON file for the results")
@@ -109,10 +112,9 @@ def main(argv=None) -> int:
     sys.path.insert(0, str(Path(__file__).parent))
     from env_throughput import machine_info
 
-    if args.solver == "lapack":
-        from profile_step import lapack_spd_solve
-
-        physics.spd_solve = lapack_spd_solve
+    if args.solver != "auto":
+        physics.spd_solve = dict(unrolled=physics.unrolled_spd_solve,
+                                 lapack=physics.library_spd_solve)[args.solver]
     env = make_env()
     rows = [measure(env, v, args.batch, not args.no_compile, args.top) for v in args.vmaps]
     result = dict(machine=machine_info(), solver=args.solver, rows=rows)

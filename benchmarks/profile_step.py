@@ -8,9 +8,10 @@
    device's kernels per physics step and their busy time against the wall time (from the
    Perfetto trace), with the kernels that take the most time.
 
-``--solver lapack`` swaps the step matrix's unrolled Cholesky solve
-(:func:`mjx_posture.sim.physics.spd_solve`, elementwise ops that XLA fuses into few kernels)
-for the library one, to measure what the factorisation costs.
+``--solver unrolled`` or ``lapack`` forces one of the step matrix's Cholesky solves
+(:func:`mjx_posture.sim.physics.spd_solve`: the unrolled one, elementwise ops that XLA
+fuses into few kernels, on a GPU; LAPACK's on a CPU), to measure what the factorisation
+costs.
 
 Examples:
   python benchmarks/profile_step.py --batch 256 1024 --steps 20
@@ -32,13 +33,6 @@ import time
 from pathlib import Path
 
 import numpy as np
-
-
-def lapack_spd_solve(a, b):
-    """The library Cholesky solve (a batched potrf and two triangular solves on a GPU)."""
-    import jax
-
-    return jax.scipy.linalg.cho_solve(jax.scipy.linalg.cho_factor(a), b)
 
 
 def device_kernels(fn, *args, top: int = 12) -> dict:
@@ -103,17 +97,20 @@ def main(argv=None):
     ap.add_argument("--steps", type=int, default=50)
     ap.add_argument("--repeats", type=int, default=2)
     ap.add_argument("--substeps", type=int, default=10)
-    ap.add_argument("--solver", choices=["unrolled", "lapack"], default="unrolled")
+    ap.add_argument("--solver", choices=["auto", "unrolled", "lapack"], default="auto",
+                    help="the step matrix's Cholesky: auto (as shipped: LAPACK on a CPU, "
+                         "unrolled elsewhere), or either one forced")
     ap.add_argument("--trace", action="store_true", help="also profile the largest batch <= 4096")
     ap.add_argument("--out", type=Path)
     args = ap.parse_args(argv)
     sys.path.insert(0, str(Path(__file__).parent))
     from env_throughput import bench_mjx, machine_info
 
-    if args.solver == "lapack":
+    if args.solver != "auto":
         from mjx_posture.sim import physics
 
-        physics.spd_solve = lapack_spd_solve
+        physics.spd_solve = dict(unrolled=physics.unrolled_spd_solve,
+                                 lapack=physics.library_spd_solve)[args.solver]
     info = machine_info()
     info["xla_flags"] = os.environ.get("XLA_FLAGS", "")
     rows = []

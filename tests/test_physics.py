@@ -175,3 +175,16 @@ def test_fibre_step_slope_is_the_implicit_steps_own(env, step1):
     np.testing.assert_allclose(np.asarray(slope), np.asarray(1.0 / (1.0 - dt * dv_dl)), rtol=2e-3)  # float32
     back = jax.grad(lambda l: jnp.sum(step(l)))(l0)
     np.testing.assert_allclose(np.asarray(back), np.asarray(slope), rtol=1e-6)
+
+
+def test_both_cholesky_solves_agree_with_numpy():
+    """spd_solve runs LAPACK's on a CPU and the unrolled one on a GPU: the same x, batched."""
+    rng = np.random.default_rng(3)
+    a = rng.normal(size=(5, 14, 14))
+    a = a @ np.swapaxes(a, 1, 2) + 14 * np.eye(14)
+    b = rng.normal(size=(5, 14))
+    want = np.linalg.solve(a, b[..., None])[..., 0]
+    for solve in (physics.spd_solve, physics.unrolled_spd_solve, physics.library_spd_solve):
+        got = jax.jit(jax.vmap(solve))(jnp.asarray(a, jnp.float32), jnp.asarray(b, jnp.float32))
+        np.testing.assert_allclose(np.asarray(got), want, rtol=1e-4, atol=1e-5,
+                                   err_msg=solve.__name__)

@@ -162,10 +162,25 @@ def physics_step(m: mjx.Model, info: ModelInfo, p: mus.MuscleParams,
 def spd_solve(a: jax.Array, b: jax.Array) -> jax.Array:
     """x with a x = b, for the symmetric positive definite step matrix ``a`` (n, n).
 
-    Cholesky, unrolled into scalar elementwise ops. For the 14 x 14 step matrix this fuses
-    into a few kernels where the library call costs a batched potrf and two triangular
-    solves per physics step: +7 % env steps/s at 4096 envs and +11 % at 16384 on an H100
-    (``benchmarks/profile_step.py``), at the same accuracy.
+    A Cholesky solve, whichever is faster where the program runs: on a CPU the library's
+    (LAPACK), elsewhere :func:`unrolled_spd_solve`. On the 2-core CPU the unrolled one
+    compiles 9-11 s longer per program that holds the step and runs as fast at 256 envs
+    and 20-50 % slower at 1-16 (BENCHMARKS.md); on an H100 it is the faster one.
+    """
+    return jax.lax.platform_dependent(a, b, cpu=library_spd_solve, default=unrolled_spd_solve)
+
+
+def library_spd_solve(a: jax.Array, b: jax.Array) -> jax.Array:
+    """The library Cholesky solve (LAPACK on a CPU; a batched potrf and two triangular
+    solves on a GPU)."""
+    return jax.scipy.linalg.cho_solve(jax.scipy.linalg.cho_factor(a), b)
+
+
+def unrolled_spd_solve(a: jax.Array, b: jax.Array) -> jax.Array:
+    """Cholesky, unrolled into scalar elementwise ops. For the 14 x 14 step matrix this
+    fuses into a few kernels on a GPU where the library call costs a batched potrf and two
+    triangular solves per physics step: +7 % env steps/s at 4096 envs and +11 % at 16384
+    on an H100 (``benchmarks/profile_step.py``), at the same accuracy.
     """
     n = a.shape[-1]
     low = [[None] * n for _ in range(n)]
