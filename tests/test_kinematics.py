@@ -56,7 +56,8 @@ def test_tree_pipeline_matches_mjx_and_mujoco(model):
     m, mx, tree = model
     qpos, qvel = poses(m)
     # A tilted floor moves through geom_quat, as the env's MuJoCo-contact mode does it.
-    mx = mx.replace(geom_quat=mx.geom_quat.at[0].set(floor_quat(jnp.asarray(0.1), jnp.asarray(-0.2))))
+    tilt = floor_quat(jnp.asarray(0.1), jnp.asarray(-0.2))
+    mx = mx.replace(geom_quat=mx.geom_quat.at[0].set(tilt))
     base = mjx.make_data(mx)
 
     @jax.jit
@@ -100,7 +101,8 @@ def test_tree_pipeline_matches_mjx_and_mujoco(model):
         ten_J[:] = d.ten_J.reshape(ten_J.shape)
     else:
         lay = m if hasattr(m, "ten_J_rownnz") else d
-        mujoco.mju_sparse2dense(ten_J, d.ten_J, lay.ten_J_rownnz, lay.ten_J_rowadr, lay.ten_J_colind)
+        mujoco.mju_sparse2dense(ten_J, d.ten_J, lay.ten_J_rownnz, lay.ten_J_rowadr,
+                                lay.ten_J_colind)
     np.testing.assert_allclose(moment, ten_J, atol=5e-6)
     mass = np.zeros((m.nv, m.nv))
     try:

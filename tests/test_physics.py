@@ -141,9 +141,11 @@ def test_contact_gradient_is_finite_with_a_foot_off_the_floor(models):
     dx = mjx.put_data(m, d)
     depth = np.asarray(hc.sphere_forces(mx, dx, sp, up)[2])
     assert np.any(depth > 0) and np.any(depth < 0)
+    tree = M.make_info(m).tree
 
     def total(qpos):
-        c = hc.sphere_forces_and_slopes(mx, physics._smooth_dynamics(mx, dx.replace(qpos=qpos), M.make_info(m).tree), sp, up)
+        d = physics._smooth_dynamics(mx, dx.replace(qpos=qpos), tree)
+        c = hc.sphere_forces_and_slopes(mx, d, sp, up)
         return jnp.sum(c.qfrc) + jnp.sum(c.k_normal)
 
     g = np.asarray(jax.jit(jax.grad(total))(dx.qpos))
@@ -164,7 +166,8 @@ def test_fibre_step_slope_is_the_implicit_steps_own(env, step1):
     for _ in range(31):
         s = step1(s, act(s.obs))
     p, dt = env.params, float(env.mjx_model.opt.timestep)
-    L = jax.jit(lambda d: physics._smooth_dynamics(env.mjx_model, d, env.info.tree).ten_length)(s.data)
+    tree = env.info.tree
+    L = jax.jit(lambda d: physics._smooth_dynamics(env.mjx_model, d, tree).ten_length)(s.data)
     a = mus.activation_step(act(s.obs), s.muscle.activation, dt, p)
     l0 = s.muscle.fibre_length
     step = jax.jit(lambda l: mus.fibre_step(L, l, a, dt, p))

@@ -40,14 +40,14 @@ def inert_mul(inert, v):
 
 def motion_cross(u, v):
     """Spatial motion cross products (..., 6)."""
-    return jnp.concatenate([jnp.cross(u[..., :3], v[..., :3]),
-                            jnp.cross(u[..., 3:], v[..., :3]) + jnp.cross(u[..., :3], v[..., 3:])], -1)
+    lin = jnp.cross(u[..., 3:], v[..., :3]) + jnp.cross(u[..., :3], v[..., 3:])
+    return jnp.concatenate([jnp.cross(u[..., :3], v[..., :3]), lin], -1)
 
 
 def motion_cross_force(v, f):
     """Spatial motion-force cross products (..., 6)."""
-    return jnp.concatenate([jnp.cross(v[..., :3], f[..., :3]) + jnp.cross(v[..., 3:], f[..., 3:]),
-                            jnp.cross(v[..., :3], f[..., 3:])], -1)
+    ang = jnp.cross(v[..., :3], f[..., :3]) + jnp.cross(v[..., 3:], f[..., 3:])
+    return jnp.concatenate([ang, jnp.cross(v[..., :3], f[..., 3:])], -1)
 
 
 def com_pos(m: mjx.Model, d: mjx.Data, tree: Tree) -> mjx.Data:
