@@ -14,7 +14,8 @@ hinge and slide joints whose tendons are polylines through sites, which is all t
   agree with MJX to float32 rounding;
 * quaternion products and rotations are contractions with constant tensors (``einsum``
   at float32 precision): one small ``dot`` each, where MJX's per-component code is
-  dozens of scalar operations, and 3.4x faster than MJX's kinematics on a CPU;
+  dozens of scalar operations (about 3x faster than MJX's kinematics at 256 envs on a
+  2-core CPU);
 * ancestry masks (which dofs move a body) are static tables instead of scans.
 
 Everything reads the model's numbers from the ``mjx.Model`` (so a floor tilted through
