@@ -28,7 +28,6 @@ from mujoco.mjx._src import support as mjx_support
 from mjx_posture.sim.kinematics import Tree, _contract
 
 _TRI = np.array([[0, 3, 4], [3, 1, 5], [4, 5, 2]])  # cinert's symmetric 3 x 3, by index
-_HINGE = int(mujoco.mjtJoint.mjJNT_HINGE)
 
 
 def inert_mul(inert, v):
