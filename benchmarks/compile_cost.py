@@ -113,8 +113,7 @@ def main(argv=None) -> int:
     from env_throughput import machine_info
 
     if args.solver != "auto":
-        physics.spd_solve = dict(unrolled=physics.unrolled_spd_solve,
-                                 lapack=physics.library_spd_solve)[args.solver]
+        physics.spd_solve = physics.SPD_SOLVES[args.solver]
     env = make_env()
     rows = [measure(env, v, args.batch, not args.no_compile, args.top) for v in args.vmaps]
     result = dict(machine=machine_info(), solver=args.solver, rows=rows)

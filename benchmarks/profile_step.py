@@ -109,8 +109,7 @@ def main(argv=None):
     if args.solver != "auto":
         from mjx_posture.sim import physics
 
-        physics.spd_solve = dict(unrolled=physics.unrolled_spd_solve,
-                                 lapack=physics.library_spd_solve)[args.solver]
+        physics.spd_solve = physics.SPD_SOLVES[args.solver]
     info = machine_info()
     info["xla_flags"] = os.environ.get("XLA_FLAGS", "")
     rows = []

@@ -50,14 +50,17 @@ class Spheres:
     root: np.ndarray  # (6,) root body of each sphere's body
 
 
-def spheres(m: mujoco.MjModel) -> Spheres:
+def spheres(m: mujoco.MjModel, tree: kin.Tree | None = None) -> Spheres:
+    """The six foot spheres of ``m``; ``tree`` is its :func:`~mjx_posture.sim.kinematics.tree_of`
+    where the caller already holds it."""
     names = FOOT_GEOMS["r"] + FOOT_GEOMS["l"]
     gid = np.array([mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_GEOM, n) for n in names])
     if np.any(gid < 0):
         raise KeyError(f"contact sphere geoms {names} missing from the MJCF")
     body = m.geom_bodyid[gid].copy()
+    tree = kin.tree_of(m) if tree is None else tree
     return Spheres(gid, body, m.geom_size[gid, 0].copy(), np.array([0, 0, 0, 1, 1, 1]),
-                   kin.tree_of(m).body_dofs[body], m.body_rootid[body].copy())
+                   tree.body_dofs[body], m.body_rootid[body].copy())
 
 
 def plane_normal(forward, lateral):

@@ -117,7 +117,8 @@ class PostureEnv:
         self.mj_model, self.mjx_model, self.info = modelmod.load(
             config.substeps, config.control_dt, config.solver_iterations, config.ls_iterations,
             config.contact == "mujoco")
-        self.spheres = hc.spheres(self.mj_model) if config.contact == "hunt_crossley" else None
+        self.spheres = (hc.spheres(self.mj_model, self.info.tree)
+                        if config.contact == "hunt_crossley" else None)
         self.params = mus.default_params()
         self.dt = config.control_dt
         self.body_weight = self.info.total_mass * GRAVITY

@@ -248,3 +248,7 @@ def foot_grf(info: ModelInfo, m: mjx.Model, d: mjx.Data) -> jax.Array:
     f = contact_forces_world(m, d)
     onehot = jnp.asarray(np.eye(2)[info.foot_of_contact].T, f.dtype)  # (2, ncon)
     return onehot @ f
+
+
+# The solves by name, for benchmarks that force one (``--solver``); "auto" is spd_solve.
+SPD_SOLVES = dict(auto=spd_solve, unrolled=unrolled_spd_solve, lapack=library_spd_solve)
