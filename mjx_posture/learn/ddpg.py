@@ -186,19 +186,26 @@ class DDPG:
         return us.into(ts, self.actor_layout, self.critic_layout), m
 
     def update_many(self, ts: TrainState, batches: Transition, spec: schedule.StageSpec, actives,
-                    keys=None, hp: HParams | None = None, prepare=None):
+                    keys=None, hp: HParams | None = None, prepare=None, enabled=None):
         """``len(actives)`` updates in a row, as :meth:`update` does them one by one: the
         batches, active sub-policies and (optional) target-noise keys stacked on a leading
         axis; ``prepare`` (e.g. a sharding constraint) is applied to each batch. With
         ``ddpg.flat_updates`` the networks are one vector each from the first update to
         the last (:mod:`~mjx_posture.learn.flat`). Returns the new state and each metric
-        of :meth:`update` summed over the updates."""
+        of :meth:`update` summed over the updates.
+
+        ``enabled`` (a traced bool scalar) gates them all: where it is off, the state
+        comes back exactly as it went in (counts and Adam's step included) and the
+        metrics are zero. The training loop passes it instead of a ``lax.cond``: under
+        its vmap over seeds a cond runs both branches anyway and then selects every leaf
+        of the state, an extra ~1,200 operations in each compiled chunk."""
         prepare = (lambda b: b) if prepare is None else prepare
 
         def one(c, xs):
             us, acc = c
             batch, active, key = xs
-            us, m = self._step(us, ts.norm, ts.anchor, prepare(batch), spec, active, key, hp)
+            us, m = self._step(us, ts.norm, ts.anchor, prepare(batch), spec, active, key, hp,
+                               enabled)
             return (us, jax.tree_util.tree_map(jnp.add, acc, m)), None
 
         zero = {k: jnp.zeros(()) for k in METRICS}
@@ -207,7 +214,7 @@ class DDPG:
         return us.into(ts, self.actor_layout, self.critic_layout), acc
 
     def _step(self, us: UpdateState, norm: Normalizer, anchor, batch: Transition,
-              spec: schedule.StageSpec, active, key, hp):
+              spec: schedule.StageSpec, active, key, hp, enabled=None):
         c = self.cfg
         hp = self.hp if hp is None else hp
         A, C = self.actor_layout, self.critic_layout
@@ -235,9 +242,10 @@ class DDPG:
 
         (c_loss, q), c_grad = jax.value_and_grad(critic_loss, has_aux=True)(us.critic)
         c_upd, c_opt = self.critic_tx.update(c_grad, us.critic_opt, us.critic)
-        c_mask = C.uniform_mask(spec.train[PARTS.index("critic")])
+        on = jnp.ones((), bool) if enabled is None else enabled
+        c_mask = C.uniform_mask(spec.train[PARTS.index("critic")] & on)
         critic = C.keep_frozen(step(us.critic, hp.critic_lr, c_upd), us.critic, c_mask)
-        critic_opt = C.keep_frozen_opt(c_opt, us.critic_opt, c_mask)
+        critic_opt = C.keep_frozen_opt(c_opt, us.critic_opt, c_mask, enabled)
         critic_tree = C.unravel(critic)
 
         def actor_loss(p):
@@ -260,11 +268,11 @@ class DDPG:
         a_upd, a_opt = self.actor_tx.update(a_grad, us.actor_opt, us.actor)
         # Delayed policy updates: the actor and the targets move on every policy_delay-th
         # update only (always, at the default 1).
-        delayed = (us.updates + 1) % hp.policy_delay == 0
+        delayed = ((us.updates + 1) % hp.policy_delay == 0) & on
         a_mask = A.mask(jax.tree_util.tree_map(lambda m: m & delayed,
                                                schedule.actor_mask(self.actor_shapes, spec, active)))
         actor = A.keep_frozen(step(us.actor, hp.actor_lr, a_upd), us.actor, a_mask)
-        actor_opt = A.keep_frozen_opt(a_opt, us.actor_opt, a_mask)
+        actor_opt = A.keep_frozen_opt(a_opt, us.actor_opt, a_mask, enabled)
 
         tau = jnp.where(spec.tau > 0, spec.tau, hp.tau)
 
@@ -272,6 +280,9 @@ class DDPG:
             return jax.tree_util.tree_map(lambda new, old: jnp.where(delayed, new, old),
                                           optax.incremental_update(o, t, tau), t)
         new = UpdateState(actor, critic, soft(us.actor_target, actor), soft(us.critic_target, critic),
-                          actor_opt, critic_opt, us.updates + 1)
-        return new, dict(critic_loss=c_loss, actor_loss=a_loss, q_mean=jnp.sum(w * q), bc_mse=bc_mse,
-                         anchor_mse=drift)
+                          actor_opt, critic_opt, us.updates + on.astype(us.updates.dtype))
+        metrics = dict(critic_loss=c_loss, actor_loss=a_loss, q_mean=jnp.sum(w * q), bc_mse=bc_mse,
+                       anchor_mse=drift)
+        if enabled is not None:  # where() too: a skipped update's losses may be anything
+            metrics = {k: jnp.where(enabled, v, 0.0) for k, v in metrics.items()}
+        return new, metrics

@@ -67,12 +67,16 @@ class TreeLayout:
         """``new`` where ``mask`` (this layout's form) is on, else ``old``, exactly."""
         return jax.tree_util.tree_map(lambda m, n, o: jnp.where(m, n, o), mask, new, old)
 
-    def keep_frozen_opt(self, new_state, old_state, mask):
+    def keep_frozen_opt(self, new_state, old_state, mask, on=None):
         """:meth:`keep_frozen` on every part of an optimizer state shaped like the params
-        (Adam's moments); scalars such as Adam's step count follow the new state."""
-        return jax.tree_util.tree_map(
-            lambda n, o: self.keep_frozen(n, o, mask) if self.is_params(n) else n,
-            new_state, old_state, is_leaf=self.is_params)
+        (Adam's moments); scalars such as Adam's step count follow the new state, or with
+        ``on`` (a bool scalar), the new state where it is on and the old one elsewhere."""
+        def keep(n, o):
+            if self.is_params(n):
+                return self.keep_frozen(n, o, mask)
+            return n if on is None else jnp.where(on, n, o)
+
+        return jax.tree_util.tree_map(keep, new_state, old_state, is_leaf=self.is_params)
 
 
 class Layout(TreeLayout):

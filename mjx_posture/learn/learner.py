@@ -49,7 +49,7 @@ def build(cfg, env=None, mesh=None) -> Learner:
     import jax.numpy as jnp
     from mjx_posture.learn import diagnostics, replay, schedule
     from mjx_posture import sweep as sw
-    from mjx_posture.learn.ddpg import DDPG, METRICS
+    from mjx_posture.learn.ddpg import DDPG
     from mjx_posture.sim.env import OBS_GROUPS, make_env
     from mjx_posture.learn.learner_state import Best, LearnerState, Policy
 
@@ -213,14 +213,9 @@ def build(cfg, env=None, mesh=None) -> Learner:
         if smoothing:  # off the main stream: an agent's other draws do not depend on it
             tgt_keys = jax.random.split(jax.random.fold_in(k_upd, 1), U)
 
-        def do_updates(ts):
-            actives = schedule.active_policy(spec, carry.stage_updates + jnp.arange(U), K)
-            return agent.update_many(ts, batches, spec, actives, tgt_keys, hp, prepare=constrain_batch)
-
-        def skip(ts):
-            return ts, {k: jnp.zeros(()) for k in METRICS}
-
-        ts, losses = jax.lax.cond(can_update, do_updates, skip, ts)
+        actives = schedule.active_policy(spec, carry.stage_updates + jnp.arange(U), K)
+        ts, losses = agent.update_many(ts, batches, spec, actives, tgt_keys, hp,
+                                       prepare=constrain_batch, enabled=can_update)
         n_upd = U * can_update.astype(jnp.int32)
         ret = env_state.metrics["episode_return"]
         standing = env_state.metrics["standing_time"]
