@@ -267,6 +267,33 @@ def test_frozen_leaves_stay_bit_identical(agent_and_batch, stage, trainable):
         assert _same(ts0.critic, ts1.critic) and _same(cmu0, cmu1) and _same(cnu0, cnu1)
 
 
+@pytest.mark.parametrize("flat", [False, True])
+def test_disabled_updates_return_the_state_exactly(flat):
+    """update_many(enabled=False), as the training loop calls it during warm-up: every
+    leaf of the state comes back bit-identical (networks, targets, Adam's moments and
+    step count, the update count) and the metrics are zero; enabled=True updates."""
+    env = PointReach()
+    agent = DDPG(C.DDPGConfig(batch_size=16, flat_updates=flat), NetworkConfig(**SMALL_NETWORK),
+                 env.obs_groups, env.observation_size, env.action_size)
+    ts0 = agent.init(jax.random.PRNGKey(0))
+    k = jax.random.split(jax.random.PRNGKey(1), 4)
+    o, a = env.observation_size, env.action_size
+    batch = replay.Transition(jax.random.normal(k[0], (2, 16, o)), jax.random.uniform(k[1], (2, 16, a)),
+                              jax.random.normal(k[2], (2, 16)), jax.random.normal(k[3], (2, 16, o)),
+                              jnp.zeros((2, 16)), jnp.ones((2, 16)))
+    spec = schedule.StageSpec.from_config(StageConfig())
+    update = jax.jit(lambda ts, on: agent.update_many(ts, batch, spec, jnp.zeros(2, jnp.int32),
+                                                      enabled=on))
+    ts_off, m_off = update(ts0, jnp.asarray(False))
+    assert jax.tree_util.tree_structure(ts_off) == jax.tree_util.tree_structure(ts0)
+    assert _same(ts_off, ts0)
+    assert all(float(v) == 0.0 for v in m_off.values())
+    ts_on, m_on = update(ts0, jnp.asarray(True))
+    assert int(ts_on.updates) == 2 and float(m_on["critic_loss"]) > 0
+    assert _changed(ts_on.actor, ts0.actor) and _changed(ts_on.critic, ts0.critic)
+    assert _changed(ts_on.actor_target, ts0.actor_target)
+
+
 def test_td3_options_twin_critics_target_noise_and_policy_delay():
     """TD3's departures from DDPG: two critics on a leading axis (targets take the smaller
     Q), target-policy noise drawn from the update's key, the actor and the targets moving
