@@ -196,7 +196,7 @@ def test_training_loop_writes_the_replay_buffer_in_place(tmp_path, updates_per_s
     cfg = short_config() if updates_per_step == 1 else toy_config(**SHARDED)
     assert cfg.ddpg.updates_per_step == updates_per_step
     tr = Trainer(cfg, tmp_path, env=PointReach(), progress=False, devices=1)
-    carry = tr._init(tr._keys)
+    carry = tr.init_carry()
     hlo = tr._chunk.lower(carry, tr.plan, tr.hparams, {}).compile().as_text()
     rows = cfg.ddpg.buffer_size // cfg.num_envs
     copies = [ln for ln in hlo.splitlines() if f",{rows},{cfg.num_envs}" in ln and " copy(" in ln]

@@ -121,7 +121,7 @@ def test_the_training_loop_stores_every_episode_end_for_n_step_agents(tmp_path):
     cfg = C.replace(short_config(normalize_obs=False), sweep={"ddpg.n_step": [1, 3]})
     assert sw.max_n_step(cfg) == 3 and list(sw.hparams(cfg).n_step) == [1, 3]
     tr = Trainer(cfg, tmp_path, env=PointReach(), progress=False, devices=1)
-    carry = tr._init(tr._keys)
+    carry = tr.init_carry()
     tr._compiled = tr._chunk.lower(carry, tr.plan, tr.hparams, {}).compile()
     rows = cfg.ddpg.buffer_size // cfg.num_envs
     hlo = tr._compiled.as_text()

@@ -25,7 +25,11 @@ class Learner(NamedTuple):
 
     env: Any
     agent: Any  # ddpg.DDPG
-    init: Callable  # init(key) -> LearnerState
+    init: Callable  # init(key, ts=None) -> LearnerState (ts: init_agent(key), made beforehand)
+    # init_agent(key) -> the agent's TrainState init(key) starts from. Its own program
+    # depends on the networks only, so trainers of other configs load it from the
+    # compilation cache (the parameter initialisers are most of init's compile time).
+    init_agent: Callable
     # chunk(state, plan, hp, sources) -> (state, stats, ends): cfg.chunk_steps iterations,
     # then the stage machine. The plan is data (not vmapped): runs that differ only in
     # their stages' budgets and trained parts share one program. ``sources``:
@@ -78,9 +82,12 @@ def build(cfg, env=None, mesh=None) -> Learner:
         return jax.tree_util.tree_map(
             lambda x: jax.lax.with_sharding_constraint(x, NamedSharding(mesh, P("dev"))), batch)
 
-    def init(key):
-        k_agent, k_env, k_loop = jax.random.split(key, 3)
-        ts = agent.init(k_agent)
+    def init_agent(key):
+        return agent.init(jax.random.split(key, 3)[0])
+
+    def init(key, ts=None):
+        _, k_env, k_loop = jax.random.split(key, 3)
+        ts = init_agent(key) if ts is None else ts
         env_state = vreset(jax.random.split(k_env, n_env))
 
         def fresh_best():
@@ -264,7 +271,7 @@ def build(cfg, env=None, mesh=None) -> Learner:
         summed.update(flags, finished=carry.finished)
         return carry, summed, ends
 
-    return Learner(env, agent, init, chunk, start, plan0)
+    return Learner(env, agent, init, init_agent, chunk, start, plan0)
 
 
 def make_mesh(devices: int | None, num_envs: int, batch_size: int):

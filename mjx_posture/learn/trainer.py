@@ -48,6 +48,8 @@ class Trainer(TrainerCheckpoints):
         if self.mesh is not None:
             sh = carry_shardings(jax.eval_shape(jax.vmap(self.learner.init), self._keys), self.mesh)
         self.carry_sharding = sh
+        self._init_agent = jax.jit(jax.vmap(self.learner.init_agent),
+                                   out_shardings=None if sh is None else sh.ts)
         self._init = jax.jit(jax.vmap(self.learner.init), out_shardings=sh)
         self._start = jax.jit(jax.vmap(self.learner.start), donate_argnums=0, out_shardings=sh)
         self._chunk = jax.jit(jax.vmap(self.learner.chunk, in_axes=(0, None, 0, 0)), donate_argnums=0,
@@ -60,6 +62,10 @@ class Trainer(TrainerCheckpoints):
         self.stage_end_trees = {}  # checkpoint name -> per-agent numpy trees (or None)
         self.compile_s = None
         self.fields = report.fields(cfg)
+
+    def init_carry(self):
+        """Every agent's fresh LearnerState, on the devices."""
+        return self._init(self._keys, self._init_agent(self._keys))
 
     @property
     def num_devices(self) -> int:
@@ -84,7 +90,7 @@ class Trainer(TrainerCheckpoints):
 
         self.out.mkdir(parents=True, exist_ok=True)
         log = CsvLog(self.out / "metrics.csv", self.fields)
-        carry = self._init(self._keys)
+        carry = self.init_carry()
         if resume:
             carry = self.restore_latest(carry)
             log.start(resume=True, keep=lambda r: int(r["chunk"]) <= self.chunk_index)
