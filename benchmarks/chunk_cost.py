@@ -24,10 +24,7 @@ import tempfile
 import time
 from pathlib import Path
 
-
 def measure(cfg, env, compile_: bool, top: int) -> dict:
-    import jax  # noqa: F401  (after the CLI has parsed)
-
     from compile_cost import count_eqns
     from mjx_posture.learn.trainer import Trainer
 
@@ -47,7 +44,6 @@ def measure(cfg, env, compile_: bool, top: int) -> dict:
         row["compile_s"] = round(time.perf_counter() - t2, 2)
     row["by_function"] = dict(by.most_common(top))
     return row
-
 
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__,
@@ -81,7 +77,6 @@ def main(argv=None) -> int:
     if args.out:
         args.out.write_text(json.dumps(dict(machine=machine_info(), **row), indent=1))
     return 0
-
 
 if __name__ == "__main__":
     raise SystemExit(main())
