@@ -5,7 +5,8 @@ per distinct config. For a config (a name or a YAML path, with ``--set`` overrid
 traces the trainer's chunk exactly as :class:`~mjx_posture.learn.trainer.Trainer` does
 and reports, as ``benchmarks/compile_cost.py`` does for the env step: its jaxpr
 equations (``eqns``, nested ones included), trace, lowering and XLA compile times on
-this machine's default device, and the equations by making function (``by_function``).
+this machine's default device, its StableHLO lines, and the equations by making function
+(``by_function``).
 ``--toy`` swaps the posture env for the toy ``PointReach`` task, leaving the learner
 alone in the program.
 
@@ -17,33 +18,22 @@ Examples:
 from __future__ import annotations
 
 import argparse
-import collections
 import json
 import sys
 import tempfile
-import time
 from pathlib import Path
 
+
 def measure(cfg, env, compile_: bool, top: int) -> dict:
-    from compile_cost import count_eqns
+    from compile_cost import size_program
     from mjx_posture.learn.trainer import Trainer
 
     tr = Trainer(cfg, Path(tempfile.mkdtemp(prefix="chunk_cost_")), env=env, progress=False,
                  devices=1)
     carry = tr.init_carry()
-    t0 = time.perf_counter()
-    traced = tr._chunk.trace(carry, tr.plan, tr.hparams, tr.stage_sources())
-    t1 = time.perf_counter()
-    by = collections.Counter()
-    row = dict(eqns=count_eqns(traced.jaxpr.jaxpr, by), trace_s=round(t1 - t0, 2))
-    lowered = traced.lower()
-    t2 = time.perf_counter()
-    row["lower_s"] = round(t2 - t1, 2)
-    if compile_:
-        lowered.compile()
-        row["compile_s"] = round(time.perf_counter() - t2, 2)
-    row["by_function"] = dict(by.most_common(top))
-    return row
+    return size_program(lambda: tr._chunk.trace(carry, tr.plan, tr.hparams, tr.stage_sources()),
+                        compile_, top)
+
 
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__,

@@ -73,12 +73,19 @@ def measure(env, vmaps: int, batch: int, compile_: bool, top: int) -> dict:
     for _ in range(vmaps):
         fn = jax.vmap(fn)
         args = jax.tree_util.tree_map(lambda x: jnp.broadcast_to(x, (batch,) + x.shape), args)
+    return dict(vmaps=vmaps, batch=batch if vmaps else None,
+                **size_program(lambda: jax.jit(fn).trace(*args), compile_, top))
+
+
+def size_program(trace, compile_: bool, top: int) -> dict:
+    """What the program ``trace()`` (a zero-argument call returning a ``jax.stages.Traced``)
+    costs: ``eqns``, ``trace_s``, ``lower_s``, ``stablehlo_lines``, ``compile_s`` (with
+    ``compile_``) and the ``top`` functions of ``by_function``."""
     t0 = time.perf_counter()
-    traced = jax.jit(fn).trace(*args)
+    traced = trace()
     t1 = time.perf_counter()
     by = collections.Counter()
-    row = dict(vmaps=vmaps, batch=batch if vmaps else None,
-               eqns=count_eqns(traced.jaxpr.jaxpr, by), trace_s=round(t1 - t0, 2))
+    row = dict(eqns=count_eqns(traced.jaxpr.jaxpr, by), trace_s=round(t1 - t0, 2))
     lowered = traced.lower()
     t2 = time.perf_counter()
     row["lower_s"] = round(t2 - t1, 2)
