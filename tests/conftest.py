@@ -5,6 +5,10 @@ from __future__ import annotations
 import os
 
 os.environ.setdefault("XLA_FLAGS", "--xla_force_host_platform_device_count=4")
+if os.environ.get("PYTEST_XDIST_WORKER"):
+    # pytest -n: the workers share the one GPU where there is one, so none of them may
+    # take 75 % of its memory up front.
+    os.environ.setdefault("XLA_PYTHON_CLIENT_PREALLOCATE", "false")
 
 import tempfile  # noqa: E402
 from pathlib import Path  # noqa: E402
@@ -53,7 +57,30 @@ def gpu_available() -> bool:
     return any(d.platform == "gpu" for d in jax.devices())
 
 
+# Under pytest-xdist (the README's ``-n 2 --dist loadgroup``) each worker is its own
+# process with its own session fixtures, so files that share an expensive one run on one
+# worker: the smoke run (its training chunk, ~95 s) and the single-env step.
+SHARED_FIXTURE_GROUPS = {"test_evaluate": "smoke_run", "test_train_posture": "smoke_run",
+                         "test_env": "step1", "test_physics": "step1", "test_stability": "step1"}
+# Seconds per group on the 2-core CI machine, one worker (pytest --durations, 2026-12-18).
+# Handed out longest first, the two workers end within about a minute of each other; a
+# group not listed goes last.
+GROUP_SECONDS = {"test_learning": 365, "smoke_run": 238, "test_ppo": 231, "step1": 152,
+                 "test_apg": 73, "test_sharding": 58, "test_controllers": 50, "test_sweep": 47,
+                 "test_nstep": 43, "test_actor_es": 39, "test_imitation": 33, "test_model": 25,
+                 "test_kinematics": 24, "test_muscle": 11}
+
+
+def _group(item) -> str:
+    stem = Path(str(item.fspath)).stem
+    return SHARED_FIXTURE_GROUPS.get(stem, stem)
+
+
 def pytest_collection_modifyitems(config, items):
+    for item in items:  # module- and session-scoped fixtures stay on one worker
+        item.add_marker(pytest.mark.xdist_group(_group(item)))
+    # Stable: within a group, the collection's order (module fixtures are built once).
+    items.sort(key=lambda item: -GROUP_SECONDS.get(_group(item), 0))
     if gpu_available():
         return
     skip = pytest.mark.skip(reason="needs a GPU")
