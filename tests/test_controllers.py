@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import csv
+import json
 
 import jax
 import jax.numpy as jnp
@@ -78,6 +79,20 @@ def test_es_runs_and_resumes(tmp_path):
         es.main(base + ["--generations", "1", "--resume", "--out", str(tmp_path / "none")])
     with pytest.raises(SystemExit, match="popsize must be even"):
         es.main(base[:1] + ["5"] + base[2:] + ["--out", str(tmp_path / "odd")])
+    # --init: both searches start from the shipped controller; Adam's first step moves
+    # each parameter by at most its step size (0.05).
+    _, shipped, _ = controllers.pretrained()
+    warm = tmp_path / "warm"
+    assert es.main(base + ["--generations", "1", "--init", "pretrained", "--out", str(warm)]) == 0
+    got = np.load(warm / "controller.npz")
+    for k in ("W", "b"):
+        step = np.abs(got[k] - np.asarray(shipped[k])[None])
+        assert step.max() <= 0.05 + 1e-4 and step.max() > 0, k
+    assert json.loads((warm / "es.json").read_text())["init"] == "pretrained"
+    with pytest.raises(SystemExit, match="give one of them"):
+        es.main(base + ["--init", "pretrained", "--actor", "pretrained", "--out", str(tmp_path / "x")])
+    with pytest.raises(SystemExit, match="error: .*nope.npz"):
+        es.main(base + ["--init", str(tmp_path / "nope.npz"), "--out", str(tmp_path / "y")])
 
 
 class _Constant:

@@ -3,6 +3,7 @@
     python -m mjx_posture.es [--popsize 48] [--envs-per-member 4] [--seconds 2.5]
                              [--seconds-start S] [--generations 60] [--drop 0 0.04]
                              [--set ENV_FIELD=VALUE] [--seeds 1] [--out runs/es] [--resume]
+    python -m mjx_posture.es --init pretrained --set 'obs_noise={uniform: [0, 0.03]}' ...
     python -m mjx_posture.es --actor pretrained:clone_es [--train coordinator/dense_1 ptanh] ...
 
 OpenAI-ES (Salimans et al. 2017): antithetic Gaussian perturbations of the flat
@@ -12,6 +13,10 @@ generation is one compiled call: ``popsize x envs_per_member`` envs (drops sampl
 standing time of its envs (ties broken by the paper's reward, worth at most 2 ms). The
 mean itself runs as one more member (``centre_fitness``). An episode that ends in a
 broken state (non-finite or implausible) scores 0 and is counted, never standing time.
+
+The linear controller starts from zero feedback around OpenSim's 0.05 excitation, or
+with ``--init`` from a tuned one (the shipped controller, or a run's ``controller.npz``):
+fine-tuning it in a harder env than it was tuned in (noise, inclines).
 
 By default every env of every member draws its own scenario (drop height, noise). With
 ``--common-scenarios`` all members, the mean included, run the same
@@ -214,6 +219,10 @@ def parse_args(argv=None):
                     help=f"perturbation scale (default {SIGMA['linear']:g}; {SIGMA['actor']:g} with --actor)")
     ap.add_argument("--lr", type=float, default=None,
                     help=f"Adam step size (default {LR['linear']:g}; {LR['actor']:g} with --actor)")
+    ap.add_argument("--init", default=None, metavar="CONTROLLER",
+                    help="start the linear controller from this one instead of zero feedback: "
+                         "'pretrained' (the shipped controller) or a controller.npz (its first "
+                         "seed), e.g. to go on tuning it under noise or on inclines")
     ap.add_argument("--actor", default=None, metavar="SOURCE",
                     help="search the paper's actor, starting from this policy: pretrained[:NAME] "
                          "(a shipped agent) or RUN_DIR:NAME (a run's policy checkpoint; its first seed)")
@@ -259,6 +268,9 @@ def main(argv=None):
         raise SystemExit(f"--drop {lo} {hi}: need 0 <= LO <= HI")
     if args.seeds < 1:
         raise SystemExit(f"--seeds must be >= 1, got {args.seeds}")
+    if args.actor and args.init:
+        raise SystemExit("--init starts the linear controller; --actor searches the paper's actor "
+                         "from its own SOURCE: give one of them")
     kind = "actor" if args.actor else "linear"
     sigma = SIGMA[kind] if args.sigma is None else args.sigma
     lr = LR[kind] if args.lr is None else args.lr
@@ -266,8 +278,14 @@ def main(argv=None):
         env_cfg = cfgmod.apply_overrides(cfgmod.EnvConfig(), args.overrides)
         env_cfg = cfgmod.replace(env_cfg, drop_height=cfgmod.uniform(lo, hi), time_limit=args.seconds + 1.0)
         env = make_env(env_cfg)
+        start = None
         if args.actor:
             ctrl, src_cfg, _ = ActorController.load(args.actor, args.train)
+        elif args.init:
+            ctrl, start, _ = (controllers.pretrained() if args.init == "pretrained"
+                              else controllers.load(Path(args.init)))
+            if start["W"].ndim == 3:  # a --seeds run's file: its first seed
+                start = {k: v[0] for k, v in start.items()}
         else:
             ctrl = LinearFeedback(LinearFeedback.standing_reference(env))
         es = OpenES(env, ctrl, args.popsize, args.envs_per_member, args.seconds, sigma, lr,
@@ -277,7 +295,7 @@ def main(argv=None):
     out = args.out
     out.mkdir(parents=True, exist_ok=True)
     seeds = [args.seed + i for i in range(args.seeds)]
-    state = es.init_seeds(seeds, horizon=args.seconds_start)
+    state = es.init_seeds(seeds, start, horizon=args.seconds_start)
     log = CsvLog(out / "es.csv", CSV_FIELDS)
     if args.resume:
         try:
