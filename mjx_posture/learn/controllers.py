@@ -128,6 +128,12 @@ def pretrained() -> tuple[LinearFeedback, dict, dict]:
     return load(PRETRAINED)
 
 
+def from_source(source: str) -> tuple[LinearFeedback, dict, dict]:
+    """(controller, params, meta) of ``'pretrained'`` (:func:`pretrained`) or of the
+    controller file at the path ``source`` (:func:`load`)."""
+    return pretrained() if source == "pretrained" else load(Path(source))
+
+
 def load(path: Path) -> tuple[LinearFeedback, dict, dict]:
     """(controller, params, meta) from :func:`save`'s file; refuses another feature set."""
     with np.load(Path(path)) as z:

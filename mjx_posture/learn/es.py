@@ -282,8 +282,7 @@ def main(argv=None):
         if args.actor:
             ctrl, src_cfg, _ = ActorController.load(args.actor, args.train)
         elif args.init:
-            ctrl, start, _ = (controllers.pretrained() if args.init == "pretrained"
-                              else controllers.load(Path(args.init)))
+            ctrl, start, _ = controllers.from_source(args.init)
             if start["W"].ndim == 3:  # a --seeds run's file: its first seed
                 start = {k: v[0] for k, v in start.items()}
         else:

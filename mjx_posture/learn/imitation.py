@@ -111,8 +111,7 @@ def main(argv=None):
             raise SystemExit(f"{name} must be >= {lo}, got {v}")
     try:
         cfg = cfgmod.load(args.config, args.set)
-        teacher, t_params, _ = (controllers.pretrained() if args.teacher == "pretrained"
-                                else controllers.load(args.teacher))
+        teacher, t_params, _ = controllers.from_source(args.teacher)
     except (cfgmod.ConfigError, OSError, ValueError) as e:
         raise SystemExit(f"error: {e}") from None
     cfg = cfgmod.replace(cfg, seed=args.seed, num_seeds=1)
