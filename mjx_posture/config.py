@@ -121,6 +121,10 @@ class EnvConfig:
     incline_offset: bool = True  # add the paper's sin(theta)/2 per axis to the drop height
     obs_noise: Dist = fixed(0.0)  # Gaussian sigma added to every observation value
     act_noise: Dist = fixed(0.0)  # Gaussian sigma added to excitations before clipping
+    # What the agent reads: the noisy observation as it is (none: the paper's), or with
+    # its 89 pose values replaced by those of the least-squares pose (kinematic; ours, see
+    # mjx_posture.sim.estimation). A noise-free observation is the same under both.
+    obs_estimator: Literal["none", "kinematic"] = "none"
     reward: RewardConfig = RewardConfig()
 
 

@@ -63,10 +63,11 @@ def gpu_available() -> bool:
 SHARED_FIXTURE_GROUPS = {"test_evaluate": "smoke_run", "test_train_posture": "smoke_run",
                          "test_env": "step1", "test_physics": "step1", "test_stability": "step1"}
 # Seconds per group in one process on a 2-core machine like CI's (pytest --durations,
-# 2026-12-18; test_ppo only with the brax extra). Handed out longest first, the two
+# 2026-12-18; test_ppo only with the brax extra; step1 and test_controllers estimated
+# with the estimator tests of 2026-12-21). Handed out longest first, the two
 # workers' test times came out 883 s and 882 s; a group not listed goes last.
-GROUP_SECONDS = {"test_learning": 365, "smoke_run": 238, "test_ppo": 231, "step1": 152,
-                 "test_apg": 73, "test_sharding": 58, "test_controllers": 50, "test_sweep": 47,
+GROUP_SECONDS = {"test_learning": 365, "smoke_run": 238, "test_ppo": 231, "step1": 170,
+                 "test_apg": 73, "test_sharding": 58, "test_controllers": 80, "test_sweep": 47,
                  "test_nstep": 43, "test_actor_es": 39, "test_imitation": 33, "test_model": 25,
                  "test_kinematics": 24, "test_muscle": 11}
 

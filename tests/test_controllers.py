@@ -10,6 +10,7 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
+from mjx_posture import config as cfgmod
 from mjx_posture.learn import controllers, es
 from mjx_posture.eval import evaluate
 from mjx_posture.learn.controllers import LinearFeedback
@@ -44,6 +45,63 @@ def test_linear_feedback_is_a_policy_around_the_standing_pose(env, tmp_path):
     np.savez(tmp_path / "old.npz", W=np.zeros((22, 48)), b=np.zeros(22), reference=np.zeros(48))
     with pytest.raises(ValueError, match="not a LinearFeedback controller file"):
         controllers.load(tmp_path / "old.npz")
+
+
+def test_kinematic_estimator_fits_the_pose_and_cuts_the_noise(env, tmp_path):
+    import mujoco
+
+    from mjx_posture.sim import estimation
+    from mjx_posture.sim import observation as obsmod
+
+    est = estimation.default()  # the one LinearFeedback(ref, 'kinematic') uses
+    ref = LinearFeedback.standing_reference(env)
+    assert est.rows.sum() == 89  # 13 bodies x (3 + 3) + 11 joint angles
+    # Poses well away from standing (0.1 rad per joint, 5 cm), their noise-free
+    # observations from MuJoCo's own kinematics: each comes back as it is.
+    rng = np.random.default_rng(0)
+    m, d = env.mj_model, mujoco.MjData(env.mj_model)
+    poses = []
+    for _ in range(3):
+        d.qpos[:] = np.asarray(est.q_ref) + rng.normal(0.0, 0.1, 14) * np.r_[0.5, 0.5, 0.5, np.ones(11)]
+        mujoco.mj_kinematics(m, d)
+        pos, rot = obsmod._body_obs(env.info, d.xpos.astype(np.float32), d.xmat.astype(np.float32))
+        poses.append(np.concatenate([pos, rot, obsmod._joint_obs(env.info, d.qpos.astype(np.float32)),
+                                     rng.normal(0.0, 1.0, ref.size - estimation.POSE_SIZE)]))
+    poses = jnp.asarray(np.stack(poses), jnp.float32)
+    noisy = jnp.asarray(ref) + 0.02 * jax.random.normal(jax.random.PRNGKey(0), (256, ref.size))
+    plain, fused = LinearFeedback(ref), LinearFeedback(ref, "kinematic")
+    back, f_all = jax.jit(jax.vmap(lambda o: (est(o), fused.features(o))))(  # one compile
+        jnp.concatenate([poses, noisy]))
+    back, f_poses, f_noisy = back[:3], f_all[:3], f_all[3:]
+    np.testing.assert_allclose(np.asarray(back), np.asarray(poses), atol=3e-5)
+    np.testing.assert_array_equal(np.asarray(back)[:, estimation.POSE_SIZE:],
+                                  np.asarray(poses)[:, estimation.POSE_SIZE:])
+    np.testing.assert_allclose(np.asarray(f_poses), np.asarray(jax.vmap(plain.features)(poses)), atol=1e-3)
+    # Under noise the controller's features move far less: four-fold for the balance errors.
+    raw = np.sqrt(np.mean(np.asarray(jax.vmap(plain.features)(noisy)) ** 2, axis=0))
+    est_f = np.sqrt(np.mean(np.asarray(f_noisy) ** 2, axis=0))
+    for name in ("pelvis_over_feet_forward", "pelvis_over_feet_lateral", "pelvis_height"):
+        i = plain.names.index(name)
+        assert est_f[i] < 0.35 * raw[i], (name, raw[i], est_f[i])
+    angles = [i for i, n in enumerate(plain.names) if n.startswith("angle:")]
+    assert np.all(est_f[angles] < 0.8 * raw[angles])
+    vel = [i for i, n in enumerate(plain.names) if n.startswith("velocity:")]
+    np.testing.assert_allclose(est_f[vel], raw[vel], rtol=1e-5)  # not pose: as observed
+    # The option is saved with the controller; a file without it (older) reads as observed.
+    _, params, _ = controllers.pretrained()
+    out = tmp_path / "kin"
+    assert controllers.main(["--from", "pretrained", "--estimator", "kinematic", "--out", str(out)]) == 0
+    back_ctrl, p2, meta = controllers.load(out / "controller.npz")
+    assert back_ctrl.estimator == "kinematic" and str(meta["derived_from"]) == "pretrained"
+    np.testing.assert_array_equal(np.asarray(p2["W"]), np.asarray(params["W"]))
+    assert controllers.pretrained()[0].estimator == "none"
+    with pytest.raises(ValueError, match="estimator: 'kalman' is not one of none, kinematic"):
+        LinearFeedback(ref, "kalman")
+    # ES with --set obs_estimator=kinematic: the linear controller reads through it and
+    # the env does not (no second fit); the actor's env keeps it.
+    cfg = cfgmod.replace(cfgmod.EnvConfig(), obs_estimator="kinematic")
+    assert es.split_estimator(cfg, linear=True) == ("kinematic", cfgmod.EnvConfig())
+    assert es.split_estimator(cfg, linear=False) == ("none", cfg)
 
 
 def test_es_runs_and_resumes(tmp_path):

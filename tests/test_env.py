@@ -243,6 +243,25 @@ def test_bad_input_is_reported_clearly(env):
         make_env(tendon="springy")
     with pytest.raises(ConfigError, match="substeps"):
         make_env(substeps=0)
+    with pytest.raises(ConfigError, match=r"obs_estimator.*not one of \['none', 'kinematic'\]"):
+        make_env(obs_estimator="kalman")
     with pytest.raises(ValueError, match=r"action must have shape \(22,\)"):
         env.step(env.reset(jax.random.PRNGKey(0)), jnp.zeros(21))
     assert isinstance(EnvConfig().reward, RewardConfig)
+
+
+def test_kinematic_estimator_option_refits_the_noisy_pose(env):
+    """``obs_estimator: kinematic``: a noise-free observation is the default env's; under
+    noise the pose values move less and the rest is the default's noisy observation."""
+    from mjx_posture.sim.estimation import POSE_SIZE
+
+    est_env = make_env(obs_estimator="kinematic")
+    key = jax.random.PRNGKey(3)
+    clean = env.reset_with(key, Scenario.make(drop_height=0.05)).obs
+    np.testing.assert_allclose(np.asarray(est_env.reset_with(key, Scenario.make(drop_height=0.05)).obs),
+                               np.asarray(clean), atol=2e-5)
+    noisy = env.reset_with(key, Scenario.make(drop_height=0.05, obs_sigma=0.02)).obs
+    fitted = est_env.reset_with(key, Scenario.make(drop_height=0.05, obs_sigma=0.02)).obs
+    np.testing.assert_array_equal(np.asarray(fitted[POSE_SIZE:]), np.asarray(noisy[POSE_SIZE:]))
+    err = lambda o: float(jnp.sqrt(jnp.mean((o[:POSE_SIZE] - clean[:POSE_SIZE]) ** 2)))  # noqa: E731
+    assert err(fitted) < 0.8 * err(noisy)

@@ -36,6 +36,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
+from mjx_posture.sim import estimation
 from mjx_posture.sim.env import ACTION_SIZE, OBS_GROUPS, OBS_SIZE
 from mjx_posture.sim.model import OBS_BODIES, OBS_JOINTS
 
@@ -78,11 +79,16 @@ def features() -> tuple[np.ndarray, np.ndarray, tuple[str, ...]]:
 class LinearFeedback:
     """``u = sigmoid(W f + b)`` with ``f`` the scaled posture errors of :func:`features`."""
 
-    def __init__(self, reference_obs):
+    def __init__(self, reference_obs, estimator: str = "none"):
         """``reference_obs`` (169,): the standing observation the errors are taken from
-        (:meth:`standing_reference` gives the env's default start)."""
+        (:meth:`standing_reference` gives the env's default start). ``estimator``:
+        ``'none'`` reads the observation as it comes; ``'kinematic'`` first fits the pose
+        to it (:class:`mjx_posture.sim.estimation.KinematicEstimator`), which leaves a
+        noise-free observation as it is and cuts the perception noise in the features."""
         A, scale, self.names = features()
         self.reference_obs = np.asarray(reference_obs, np.float32)
+        self.estimator = estimator
+        self._estimate = estimation.make(estimator)
         self.A = jnp.asarray(A / scale)
         self.num_features = len(self.names)
 
@@ -100,6 +106,8 @@ class LinearFeedback:
                                jnp.float32))
 
     def features(self, obs):
+        if self._estimate is not None:
+            obs = self._estimate(obs)
         # The difference first, in full precision: the pelvis height and the positions
         # over the feet are small differences of large coordinates.
         return jnp.dot(obs - self.reference_obs, self.A, precision=HIGHEST)
@@ -118,7 +126,8 @@ def save(path: Path, ctrl: LinearFeedback, params, **meta) -> Path:
     path = Path(path)
     tmp = path.with_name(f".{path.stem}.tmp.npz")
     np.savez(tmp, W=np.asarray(params["W"]), b=np.asarray(params["b"]),
-             reference_obs=ctrl.reference_obs, names=np.array(ctrl.names), **meta)
+             reference_obs=ctrl.reference_obs, names=np.array(ctrl.names),
+             estimator=np.array(ctrl.estimator), **meta)
     os.replace(tmp, path)
     return path
 
@@ -140,9 +149,42 @@ def load(path: Path) -> tuple[LinearFeedback, dict, dict]:
         data = {k: z[k] for k in z.files}
     if "reference_obs" not in data or "names" not in data:
         raise ValueError(f"{path}: not a LinearFeedback controller file (no reference_obs/names)")
-    ctrl = LinearFeedback(data.pop("reference_obs"))
+    # Files from before the estimator option read the observation as it comes.
+    estimator = str(data.pop("estimator", "none"))
+    try:
+        ctrl = LinearFeedback(data.pop("reference_obs"), estimator)
+    except ValueError as e:
+        raise ValueError(f"{path}: {e}") from None
     names = tuple(str(n) for n in data.pop("names"))
     if names != ctrl.names:
         raise ValueError(f"{path}: its features {names} are not this version's {ctrl.names}")
     params = dict(W=jnp.asarray(data.pop("W")), b=jnp.asarray(data.pop("b")))
     return ctrl, params, data
+
+
+def main(argv=None) -> int:
+    """``python -m mjx_posture.learn.controllers --from pretrained --estimator kinematic
+    --out DIR``: the same gains with another estimator, as ``DIR/controller.npz`` (a
+    directory ``evaluate --run`` and ``render --run`` read like an ES run's)."""
+    import argparse
+
+    ap = argparse.ArgumentParser(prog="python -m mjx_posture.learn.controllers", description=main.__doc__)
+    ap.add_argument("--from", dest="source", default="pretrained",
+                    help="'pretrained' (the shipped controller) or a controller.npz (default pretrained)")
+    ap.add_argument("--estimator", required=True, choices=estimation.ESTIMATORS,
+                    help="how the controller reads the observation")
+    ap.add_argument("--out", type=Path, required=True, help="output directory")
+    args = ap.parse_args(argv)
+    try:
+        ctrl, params, meta = from_source(args.source)
+    except (FileNotFoundError, ValueError) as e:
+        raise SystemExit(f"--from: {e}") from None
+    args.out.mkdir(parents=True, exist_ok=True)
+    meta = dict(meta, derived_from=np.array(str(args.source)))
+    out = save(args.out / "controller.npz", LinearFeedback(ctrl.reference_obs, args.estimator), params, **meta)
+    print(f"wrote {out} (estimator {args.estimator})")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -43,7 +43,9 @@ run's policy checkpoint), searches the parameters ``--train`` names (default :da
 holds the rest and the normaliser at the source's. No critic is involved: this is the learner
 for the paper's actor that the critic check (RESULTS.md) points to. ``--set`` changes the
 env the members are scored in, e.g. ``--set obs_noise=0.02`` (fields of
-:class:`mjx_posture.config.EnvConfig`).
+:class:`mjx_posture.config.EnvConfig`). ``--set obs_estimator=kinematic`` makes the linear
+controller read the pose fitted to the noisy observation (:mod:`mjx_posture.sim.estimation`);
+its ``controller.npz`` keeps that, so evaluate and render read it the same way.
 
 Outputs in ``--out``: ``es.json`` (the arguments), ``es.csv`` (one row per generation
 and seed; ``env_steps`` are the seed's, ``env_steps_per_s`` all seeds' together),
@@ -277,6 +279,7 @@ def main(argv=None):
     try:
         env_cfg = cfgmod.apply_overrides(cfgmod.EnvConfig(), args.overrides)
         env_cfg = cfgmod.replace(env_cfg, drop_height=cfgmod.uniform(lo, hi), time_limit=args.seconds + 1.0)
+        estimator, env_cfg = split_estimator(env_cfg, linear=not args.actor)
         env = make_env(env_cfg)
         start = None
         if args.actor:
@@ -287,6 +290,8 @@ def main(argv=None):
                 start = {k: v[0] for k, v in start.items()}
         else:
             ctrl = LinearFeedback(LinearFeedback.standing_reference(env))
+        if estimator != "none":
+            ctrl = LinearFeedback(ctrl.reference_obs, estimator)
         es = OpenES(env, ctrl, args.popsize, args.envs_per_member, args.seconds, sigma, lr,
                     common_scenarios=args.common_scenarios)
     except (ValueError, FileNotFoundError) as e:  # ConfigError, CheckpointError among them
@@ -364,6 +369,16 @@ def main(argv=None):
 
 
 ACTOR_CHECKPOINT = "es_mean"
+
+
+def split_estimator(env_cfg, linear: bool):
+    """(the linear controller's estimator, the env config its members are scored in).
+    The linear controller carries its estimator, since evaluate reads an ES run's
+    ``controller.npz`` in the default env: ``obs_estimator`` moves from the env into the
+    file. The actor's stays in the env, which its run's config.yaml records."""
+    if not linear:
+        return "none", env_cfg
+    return env_cfg.obs_estimator, cfgmod.replace(env_cfg, obs_estimator="none")
 
 
 def save_actor(out: Path, ctrl, params, generation: int, seeds) -> None:

@@ -8,7 +8,8 @@ From the bottom up:
 - :mod:`.muscle`: Thelen-2003 muscles; :mod:`.contact`: Hunt-Crossley feet;
 - :mod:`.physics`: one physics step and a control step of several;
 - :mod:`.observation`, :mod:`.scenario`: what an agent sees, and each env's test
-  conditions (drop, incline, noise);
+  conditions (drop, incline, noise); :mod:`.estimation`: the pose fitted to a noisy
+  observation (the env's ``obs_estimator`` option);
 - :mod:`.env`: the standing task (``make_env``, the paper's reward and termination);
 - :mod:`.rollouts`: the one fixed-length batched rollout; :mod:`.episodes`: episodes
   run to their first fall (every standing measure);

@@ -11,7 +11,9 @@ inclination, noise levels) are a :class:`Scenario` (:mod:`mjx_posture.sim.scenar
 sampled from the config by ``reset`` or given to ``reset_with``.
 
 Perception noise (Gaussian, per-env sigma) is added to the whole observation; actuation
-noise to the excitations before they are clipped to [0, 1].
+noise to the excitations before they are clipped to [0, 1]. With ``obs_estimator:
+kinematic`` the agent reads the noisy observation with its pose values refitted
+(:mod:`mjx_posture.sim.estimation`); the default, ``none``, is the paper's.
 
 Reward: the paper's eqs. (1)-(4), see :class:`mjx_posture.config.RewardConfig`.
 
@@ -52,6 +54,7 @@ from mujoco import mjx
 
 from mjx_posture import config as cfgmod
 from mjx_posture.sim import contact as hc
+from mjx_posture.sim import estimation
 from mjx_posture.sim import kinematics as kin
 from mjx_posture.sim import model as modelmod
 from mjx_posture.sim import muscle as mus
@@ -123,6 +126,8 @@ class PostureEnv:
         self.dt = config.control_dt
         self.body_weight = self.info.total_mass * GRAVITY
         self._template = self._make_template()
+        self._estimate = (estimation.KinematicEstimator(self)
+                          if config.obs_estimator == "kinematic" else None)
         # Jitted entry points: results are always committed device arrays, so a state
         # from ``reset`` and one from ``step`` hit the same compiled ``step``. Inside an
         # outer jit/vmap these inline.
@@ -134,6 +139,12 @@ class PostureEnv:
     def observe(self, d: mjx.Data, qacc, activation):
         """Noise-free 169-vector from kinematics-consistent data ``d``."""
         return obsmod.observe(self.info, d, qacc, activation)
+
+    def perceive(self, clean, sigma, key):
+        """What the agent reads: ``clean`` plus perception noise, through the config's
+        ``obs_estimator``."""
+        obs = clean + sigma * jax.random.normal(key, clean.shape)
+        return obs if self._estimate is None else self._estimate(obs)
 
     # ----------------------------------------------------------------------- reset
     def _make_template(self):
@@ -183,7 +194,7 @@ class PostureEnv:
         data = t["data"].replace(qpos=qpos)
         k_noise, k_next = jax.random.split(key)
         clean = t["obs"] + lift * t["lift"]
-        obs = clean + scenario.obs_sigma * jax.random.normal(k_noise, (OBS_SIZE,))
+        obs = self.perceive(clean, scenario.obs_sigma, k_noise)
         z = jnp.zeros((), jnp.float32)
         metrics = self._zero_metrics()
         info = dict(key=k_next, steps=jnp.zeros((), jnp.int32), episode_return=z,
@@ -248,7 +259,7 @@ class PostureEnv:
                                        (state.data, state.muscle, grf0))
         d_kin = kin.kinematics(m, d, self.info.tree)
         clean = self.observe(d_kin, d.qacc, ms.activation)
-        obs = clean + sc.obs_sigma * jax.random.normal(k_obs, clean.shape)
+        obs = self.perceive(clean, sc.obs_sigma, k_obs)
         height = d.qpos[self.info.pelvis_ty_qpos]
         grf_v = grf[:, 2]
         reward, terms, penalty, both = self.reward(ms.activation, height, grf_v)
