@@ -11,6 +11,7 @@ Backends:
 Examples:
   python benchmarks/env_throughput.py --backend mjx --batch 1 16 256 1024 --out mjx.json
   python benchmarks/env_throughput.py --backend native --batch 1 16 256 1024
+  python benchmarks/env_throughput.py --backend mjx --batch 32 256 --obs-estimator kinematic
 """
 
 from __future__ import annotations
@@ -46,13 +47,14 @@ def machine_info() -> dict:
 
 
 def bench_mjx(batch: int, steps: int, repeats: int, substeps: int, tendon: str,
-              contact: str, devices: int = 1) -> dict:
+              contact: str, devices: int = 1, obs_estimator: str = "none") -> dict:
     import jax
     import jax.numpy as jnp
 
     from mjx_posture import make_env, rollout
 
-    env = make_env(auto_reset=True, substeps=substeps, tendon=tendon, contact=contact)
+    env = make_env(auto_reset=True, substeps=substeps, tendon=tendon, contact=contact,
+                   obs_estimator=obs_estimator)
     from jax.sharding import NamedSharding, PartitionSpec as P
 
     from mjx_posture import devices as dv
@@ -83,7 +85,8 @@ def bench_mjx(batch: int, steps: int, repeats: int, substeps: int, tendon: str,
     nonfinite = float(jnp.sum(states.info["nonfinite"]))
     t = statistics.median(times)
     return dict(backend="mjx", batch=batch, steps=steps, substeps=substeps, tendon=tendon,
-                contact=contact, devices=devices, compile_s=compile_s, seconds=t,
+                contact=contact, obs_estimator=obs_estimator, devices=devices, compile_s=compile_s,
+                seconds=t,
                 steps_per_s=batch * steps / t, physics_steps_per_s=batch * steps * substeps / t,
                 nonfinite_envs=nonfinite)
 
@@ -126,7 +129,8 @@ def table(rows) -> str:
            "|---|---|---:|---:|---:|---:|---:|"]
     for r in rows:
         par = r.get("devices", r.get("threads", 1))
-        out.append(f"| {r['backend']} | {r['contact']} | {par} | {r['batch']} | {r['steps_per_s']:,.0f} | "
+        contact = r["contact"] + (" + fitted pose" if r.get("obs_estimator", "none") != "none" else "")
+        out.append(f"| {r['backend']} | {contact} | {par} | {r['batch']} | {r['steps_per_s']:,.0f} | "
                    f"{r['physics_steps_per_s']:,.0f} | {r['compile_s']:.1f} |")
     return "\n".join(out)
 
@@ -142,6 +146,8 @@ def main(argv=None):
     ap.add_argument("--contact", choices=["hunt_crossley", "mujoco"], default="hunt_crossley")
     ap.add_argument("--devices", type=int, default=1,
                     help="mjx: shard the batch over N devices (on a CPU, N cores)")
+    ap.add_argument("--obs-estimator", choices=["none", "kinematic"], default="none",
+                    help="mjx: the env's obs_estimator (kinematic: the pose fitted each step)")
     ap.add_argument("--out", type=Path, help="write results JSON here")
     args = ap.parse_args(argv)
     from mjx_posture.devices import setup_host_devices
@@ -153,7 +159,7 @@ def main(argv=None):
     for b in args.batch:
         if args.backend == "mjx":
             r = bench_mjx(b, args.steps, args.repeats, args.substeps, args.tendon, args.contact,
-                          args.devices)
+                          args.devices, args.obs_estimator)
         else:
             r = bench_native(b, args.steps, args.repeats, args.substeps)
         rows.append(r)

@@ -68,8 +68,8 @@ class KinematicEstimator:
         # kinematics: the pose of a drop or a stumble is far enough from standing for the
         # linear fit alone to be off by more than the noise it removes.
         q = self.q_ref + jnp.dot(self._pinv, z - self.z_ref[self._idx], precision=HIGHEST)
-        # One Jacobian, at that first fit, serves every step (Gauss-Newton's cost is its
-        # Jacobian: 14 tangents of the kinematics, against one evaluation per step).
+        # One Jacobian, at that first fit, serves every Gauss-Newton step: it costs 14
+        # tangents of the kinematics, a step without it one evaluation.
         J = jax.jacfwd(self.pose_values)(q)[self._idx]
         gain = jnp.linalg.solve(jnp.dot(J.T, J, precision=HIGHEST), J.T)
 
