@@ -372,12 +372,10 @@ ACTOR_CHECKPOINT = "es_mean"
 
 
 def split_estimator(env_cfg, linear: bool):
-    """(the linear controller's estimator, the env config its members are scored in).
-    The linear controller carries its estimator, since evaluate reads an ES run's
-    ``controller.npz`` in the default env: ``obs_estimator`` moves from the env into the
-    file. The actor's stays in the env, which its run's config.yaml records."""
+    """(the linear controller's estimator, the env its members are scored in): evaluate reads
+    an ES run's controller.npz in the default env, so ``obs_estimator`` moves into the file;
+    the actor's stays in the env, which its run's config.yaml records."""
     from mjx_posture import config as cfgmod
-
     if not linear:
         return "none", env_cfg
     return env_cfg.obs_estimator, cfgmod.replace(env_cfg, obs_estimator="none")
