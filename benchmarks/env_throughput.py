@@ -146,7 +146,9 @@ def main(argv=None):
     ap.add_argument("--contact", choices=["hunt_crossley", "mujoco"], default="hunt_crossley")
     ap.add_argument("--devices", type=int, default=1,
                     help="mjx: shard the batch over N devices (on a CPU, N cores)")
-    ap.add_argument("--obs-estimator", choices=["none", "kinematic"], default="none",
+    from mjx_posture.sim.estimation import ESTIMATORS
+
+    ap.add_argument("--obs-estimator", choices=ESTIMATORS, default="none",
                     help="mjx: the env's obs_estimator (kinematic: the pose fitted each step)")
     ap.add_argument("--out", type=Path, help="write results JSON here")
     args = ap.parse_args(argv)

@@ -126,8 +126,7 @@ class PostureEnv:
         self.dt = config.control_dt
         self.body_weight = self.info.total_mass * GRAVITY
         self._template = self._make_template()
-        self._estimate = (estimation.KinematicEstimator(self)
-                          if config.obs_estimator == "kinematic" else None)
+        self._estimate = estimation.make(config.obs_estimator, self)
         # Jitted entry points: results are always committed device arrays, so a state
         # from ``reset`` and one from ``step`` hit the same compiled ``step``. Inside an
         # outer jit/vmap these inline.

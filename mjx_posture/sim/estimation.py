@@ -100,9 +100,12 @@ def _default(iterations: int) -> KinematicEstimator:
     return KinematicEstimator(make_env(), iterations)
 
 
-def make(kind: str, iterations: int = 2):
-    """``None`` for ``'none'``, else the estimator named (one of :data:`ESTIMATORS`)."""
+def make(kind: str, env=None, iterations: int = 2):
+    """``None`` for ``'none'``, else the estimator named (one of :data:`ESTIMATORS`) of
+    ``env``'s model (default: :func:`default`'s)."""
     if kind not in ESTIMATORS:
         raise ValueError(f"estimator: {kind!r} is not one of {', '.join(ESTIMATORS)}")
-    return None if kind == "none" else default(iterations)
+    if kind == "none":
+        return None
+    return default(iterations) if env is None else KinematicEstimator(env, iterations)
 
