@@ -18,6 +18,10 @@ from dataclasses import dataclass
 from typing import Literal
 
 
+# The env's obs_estimator choices (mjx_posture.sim.estimation.ESTIMATORS reads them here).
+Estimator = Literal["none", "kinematic"]
+
+
 class ConfigError(ValueError):
     """A configuration value is missing, unknown, mistyped or out of range."""
 
@@ -124,7 +128,7 @@ class EnvConfig:
     # What the agent reads: the noisy observation as it is (none: the paper's), or with
     # its 89 pose values replaced by those of the least-squares pose (kinematic; ours, see
     # mjx_posture.sim.estimation). A noise-free observation is the same under both.
-    obs_estimator: Literal["none", "kinematic"] = "none"
+    obs_estimator: Estimator = "none"
     reward: RewardConfig = RewardConfig()
 
 

@@ -18,11 +18,13 @@ steps: it is a function of one observation, as a memoryless policy is.
 from __future__ import annotations
 
 import functools
+import typing
 
 import jax
 import jax.numpy as jnp
 import numpy as np
 
+from mjx_posture.config import Estimator
 from mjx_posture.sim import kinematics as kin
 from mjx_posture.sim import observation as obsmod
 from mjx_posture.sim.observation import OBS_GROUPS
@@ -31,7 +33,7 @@ HIGHEST = jax.lax.Precision.HIGHEST
 # The groups that are functions of the pose (body_pos, body_rot, joint_pos) lead the
 # observation: its first POSE_SIZE values.
 POSE_SIZE = OBS_GROUPS["joint_pos"].stop
-ESTIMATORS = ("none", "kinematic")
+ESTIMATORS = typing.get_args(Estimator)  # the config's choices, named once
 
 
 class KinematicEstimator:
