@@ -7,7 +7,10 @@
 # (ddpg.bc_weight, TD3+BC) lost the clone: the replay follows the drifting actor. The
 # normaliser stays the clone's (finetune's train list leaves it out): under noisier data
 # its statistics moved ~30-100 % and the anchored actor lost its standing (RESULTS.md).
-#   CONFIG=gpu_warmstart_anchor EVAL_PER=4 bash benchmarks/gpu_warmstart.sh runs/ws_anchor 280 --seeds 3
+#   CONFIG=gpu_warmstart_anchor EVAL_ALSO= EVAL_PER=4 bash benchmarks/gpu_warmstart.sh runs/ws_anchor 250 --seeds 3
+# On an H100 (2026-12-21) that trained 250 s and its evaluation was cut at the call's
+# 560 s; evaluated after, 300/300 drop tests stood 60 s (RESULTS.md). Train <= 200 s
+# for the script's evaluation to fit one 600-s call.
 name: gpu_warmstart_anchor
 seed: 107
 num_envs: 512
