@@ -47,14 +47,15 @@ def machine_info() -> dict:
 
 
 def bench_mjx(batch: int, steps: int, repeats: int, substeps: int, tendon: str,
-              contact: str, devices: int = 1, obs_estimator: str = "none") -> dict:
+              contact: str, devices: int = 1, obs_estimator: str = "none",
+              rigid_body: str = "tree") -> dict:
     import jax
     import jax.numpy as jnp
 
     from mjx_posture import make_env, rollout
 
     env = make_env(auto_reset=True, substeps=substeps, tendon=tendon, contact=contact,
-                   obs_estimator=obs_estimator)
+                   obs_estimator=obs_estimator, rigid_body=rigid_body)
     from jax.sharding import NamedSharding, PartitionSpec as P
 
     from mjx_posture import devices as dv
@@ -85,7 +86,8 @@ def bench_mjx(batch: int, steps: int, repeats: int, substeps: int, tendon: str,
     nonfinite = float(jnp.sum(states.info["nonfinite"]))
     t = statistics.median(times)
     return dict(backend="mjx", batch=batch, steps=steps, substeps=substeps, tendon=tendon,
-                contact=contact, obs_estimator=obs_estimator, devices=devices, compile_s=compile_s,
+                contact=contact, obs_estimator=obs_estimator, rigid_body=rigid_body, devices=devices,
+                compile_s=compile_s,
                 seconds=t,
                 steps_per_s=batch * steps / t, physics_steps_per_s=batch * steps * substeps / t,
                 nonfinite_envs=nonfinite)
@@ -130,6 +132,7 @@ def table(rows) -> str:
     for r in rows:
         par = r.get("devices", r.get("threads", 1))
         contact = r["contact"] + (" + fitted pose" if r.get("obs_estimator", "none") != "none" else "")
+        contact += " (MJX's pipeline)" if r.get("rigid_body", "tree") == "mjx" else ""
         out.append(f"| {r['backend']} | {contact} | {par} | {r['batch']} | {r['steps_per_s']:,.0f} | "
                    f"{r['physics_steps_per_s']:,.0f} | {r['compile_s']:.1f} |")
     return "\n".join(out)
@@ -148,6 +151,9 @@ def main(argv=None):
                     help="mjx: shard the batch over N devices (on a CPU, N cores)")
     from mjx_posture.sim.estimation import ESTIMATORS
 
+    from mjx_posture.sim.physics import RIGID_BODIES
+    ap.add_argument("--rigid-body", choices=RIGID_BODIES, default="tree",
+                    help="mjx: the env's rigid_body (mjx: MJX's generic smooth pipeline)")
     ap.add_argument("--obs-estimator", choices=ESTIMATORS, default="none",
                     help="mjx: the env's obs_estimator (kinematic: the pose fitted each step)")
     ap.add_argument("--out", type=Path, help="write results JSON here")
@@ -161,7 +167,7 @@ def main(argv=None):
     for b in args.batch:
         if args.backend == "mjx":
             r = bench_mjx(b, args.steps, args.repeats, args.substeps, args.tendon, args.contact,
-                          args.devices, args.obs_estimator)
+                          args.devices, args.obs_estimator, args.rigid_body)
         else:
             r = bench_native(b, args.steps, args.repeats, args.substeps)
         rows.append(r)

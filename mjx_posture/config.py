@@ -20,6 +20,8 @@ from typing import Literal
 
 # The env's obs_estimator choices (mjx_posture.sim.estimation.ESTIMATORS reads them here).
 Estimator = Literal["none", "kinematic"]
+# The env's rigid_body choices (mjx_posture.sim.physics.RIGID_BODIES reads them here).
+RigidBody = Literal["tree", "mjx"]
 
 
 class ConfigError(ValueError):
@@ -129,6 +131,12 @@ class EnvConfig:
     # its 89 pose values replaced by those of the least-squares pose (kinematic; ours, see
     # mjx_posture.sim.estimation). A noise-free observation is the same under both.
     obs_estimator: Estimator = "none"
+    # The rigid-body functions under the Hunt-Crossley physics step and the observation:
+    # tree = this model's joint tree unrolled (sim/kinematics.py, sim/rigid_body.py; half
+    # the compile on CPU and GPU), mjx = MJX's generic smooth pipeline and mjx.jac (the
+    # code before them; 6-15 % more env steps/s on an H100 at 4096-16384 envs, BENCHMARKS.md).
+    # The same physics to float32 rounding (tests/test_env.py).
+    rigid_body: RigidBody = "tree"
     reward: RewardConfig = RewardConfig()
 
 

@@ -250,6 +250,58 @@ def test_bad_input_is_reported_clearly(env):
     assert isinstance(EnvConfig().reward, RewardConfig)
 
 
+def test_rigid_body_option_reaches_the_step(env, monkeypatch):
+    """``rigid_body: mjx`` hands the physics step MJX's generic functions: the smooth
+    dynamics without the tree, the contact Jacobians by ``mjx.jac`` and the observation's
+    kinematics by ``mjx.kinematics``. Their values are the tree's (tests/test_physics.py);
+    here the env's wiring, recorded while tracing its step with the tree's functions in
+    their place (MJX's pipeline takes ~25 s to trace on a CPU and 3-4x the tree's compile)."""
+    from mujoco import mjx
+
+    from mjx_posture.sim import contact as hc
+    from mjx_posture.sim import kinematics as kin
+    from mjx_posture.sim import physics
+
+    seen = []
+    smooth, contact, kinematics = (physics._smooth_dynamics, hc.sphere_forces_and_slopes,
+                                   kin.kinematics)
+    monkeypatch.setattr(physics, "_smooth_dynamics", lambda m, d, tree: (
+        seen.append(("smooth", tree is None)), smooth(m, d, env.info.tree))[1])
+    monkeypatch.setattr(hc, "sphere_forces_and_slopes", lambda *a, generic_jacobians=False: (
+        seen.append(("jac", generic_jacobians)), contact(*a))[1])
+    monkeypatch.setattr(mjx, "kinematics", lambda m, d: (
+        seen.append(("obs", True)), kinematics(m, d, env.info.tree))[1])
+    s, u = env.reset(jax.random.PRNGKey(0)), jnp.zeros(22)
+    for kind, generic in (("tree", False), ("mjx", True)):
+        seen.clear()
+        jax.make_jaxpr(make_env(rigid_body=kind)._step)(s, u)
+        assert sorted(set(seen)) == sorted({("smooth", generic), ("jac", generic)}
+                                           | ({("obs", True)} if generic else set())), (kind, seen)
+    with pytest.raises(ConfigError, match=r"rigid_body.*not one of \['tree', 'mjx'\]"):
+        make_env(rigid_body="brax")
+
+
+@pytest.mark.slow  # MJX's pipeline: ~2.5 min of compile on 2 CPU cores; run with -m slow
+def test_rigid_body_mjx_steps_like_the_tree(env):
+    """40 steps from a 5 cm drop under constant excitation: the same physics with MJX's
+    generic functions, to float32 rounding (joint accelerations relative to their size)."""
+    key, u = jax.random.PRNGKey(3), jnp.full(22, 0.3, jnp.float32)
+
+    def run(e):
+        s = e.reset_with(key, Scenario.make(drop_height=0.05))
+        return jax.jit(lambda s: jax.lax.scan(lambda s, _: (e.step(s, u), None), s, None, 40)[0])(s)
+
+    a, b = run(env), run(make_env(rigid_body="mjx"))
+    np.testing.assert_allclose(np.asarray(b.data.qpos), np.asarray(a.data.qpos), atol=1e-5)
+    np.testing.assert_allclose(np.asarray(b.data.qvel), np.asarray(a.data.qvel), atol=1e-3)
+    acc = OBS_GROUPS["joint_acc"]
+    np.testing.assert_allclose(np.delete(np.asarray(b.obs), np.r_[acc]), np.delete(np.asarray(a.obs), np.r_[acc]),
+                               atol=1e-3)
+    scale = float(np.abs(np.asarray(a.obs[acc])).max())  # ~300 rad/s^2 at the touchdown
+    np.testing.assert_allclose(np.asarray(b.obs[acc]), np.asarray(a.obs[acc]), atol=1e-3 * scale)
+    assert float(b.reward) == pytest.approx(float(a.reward), rel=1e-5)
+
+
 def test_kinematic_estimator_option_refits_the_noisy_pose(env):
     """``obs_estimator: kinematic``: a noise-free observation is the default env's; under
     noise the pose values move less and the rest is the default's noisy observation."""

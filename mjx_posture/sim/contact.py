@@ -86,13 +86,15 @@ class SphereContact:
 
 
 def sphere_forces_and_slopes(m: mjx.Model, d: mjx.Data, sp: Spheres, normal,
-                             point=None) -> SphereContact:
+                             point=None, generic_jacobians: bool = False) -> SphereContact:
     """Hunt-Crossley contact on every sphere, with the slopes of the force law.
 
     Args:
       m, d: MJX model and data after ``fwd_position`` (uses geom_xpos, cdof, subtree_com).
       sp: the sphere table.
       normal: (3,) unit floor normal; ``point``: (3,) a point of the floor (origin).
+      generic_jacobians: the contact points' Jacobians by ``mjx.jac`` (a body-tree scan
+        each) instead of from the static dof table (the same values).
     """
     point = jnp.zeros(3) if point is None else point
     normal = jnp.asarray(normal)
@@ -100,7 +102,10 @@ def sphere_forces_and_slopes(m: mjx.Model, d: mjx.Data, sp: Spheres, normal,
     radius = jnp.asarray(sp.radius, centres.dtype)
     depth = radius - (centres - point) @ normal
     contact_pt = centres - normal[None, :] * (radius - 0.5 * depth)[:, None]
-    jacp = kin.jacobians(d, contact_pt, sp.dofs, d.subtree_com[sp.root])  # mjx.jac's, (6, nv, 3)
+    if generic_jacobians:
+        jacp = jnp.stack([mjx.jac(m, d, contact_pt[i], int(sp.body[i]))[0] for i in range(6)])
+    else:
+        jacp = kin.jacobians(d, contact_pt, sp.dofs, d.subtree_com[sp.root])  # mjx.jac's, (6, nv, 3)
     jac = jnp.swapaxes(jacp, 1, 2)  # (6, 3, nv)
     vel = jac @ d.qvel  # (6, 3) contact point velocities
     touching = depth > 0.0

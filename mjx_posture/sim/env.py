@@ -250,13 +250,15 @@ class PostureEnv:
         def body(_, carry):
             d, ms, _ = carry
             d, ms, _, grf = physics.physics_step(m, self.info, self.params, self.config.tendon,
-                                                 d, ms, u, self.spheres, normal)
+                                                 d, ms, u, self.spheres, normal,
+                                                 self.config.rigid_body)
             return d, ms, grf
 
         grf0 = jnp.zeros((2, 3), jnp.float32)
         d, ms, grf = jax.lax.fori_loop(0, self.config.substeps, body,
                                        (state.data, state.muscle, grf0))
-        d_kin = kin.kinematics(m, d, self.info.tree)
+        d_kin = (kin.kinematics(m, d, self.info.tree) if self.config.rigid_body == "tree"
+                 else mjx.kinematics(m, d))
         clean = self.observe(d_kin, d.qacc, ms.activation)
         obs = self.perceive(clean, sc.obs_sigma, k_obs)
         height = d.qpos[self.info.pelvis_ty_qpos]

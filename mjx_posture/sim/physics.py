@@ -12,6 +12,7 @@ pump energy into the stiff tendons):
 
 from __future__ import annotations
 
+import typing
 from typing import Literal
 
 import jax
@@ -19,8 +20,10 @@ import jax.numpy as jnp
 import numpy as np
 from flax import struct
 from mujoco import mjx
+from mujoco.mjx._src import smooth as mjx_smooth
 from mujoco.mjx._src import support as mjx_support
 
+from mjx_posture.config import RigidBody
 from mjx_posture.sim import contact as hc
 from mjx_posture.sim import kinematics as kin
 from mjx_posture.sim import model_facts as F
@@ -97,7 +100,7 @@ def tendon_forces_and_slopes(tendon: str, d: mjx.Data, ms: MuscleState, p: mus.M
 def physics_step(m: mjx.Model, info: ModelInfo, p: mus.MuscleParams,
                  tendon: Literal["elastic", "rigid"], d: mjx.Data, ms: MuscleState,
                  excitation: jax.Array, spheres: hc.Spheres | None = None,
-                 floor_normal: jax.Array | None = None):
+                 floor_normal: jax.Array | None = None, rigid_body: RigidBody = "tree"):
     """Advance physics and muscles by one timestep ``m.opt.timestep``.
 
     With ``spheres`` the feet touch the floor through the Hunt-Crossley law
@@ -114,6 +117,10 @@ def physics_step(m: mjx.Model, info: ModelInfo, p: mus.MuscleParams,
     With MuJoCo contacts the constraint forces come from MuJoCo's solver and the
     correction is applied as MuJoCo's ``implicitfast`` does.
 
+    ``rigid_body`` picks the kinematics, inertia and bias forces and the contact points'
+    Jacobians under the Hunt-Crossley step (one of :data:`RIGID_BODIES`, the env's
+    ``rigid_body``): the model's joint tree unrolled, or MJX's generic functions.
+
     Returns the new (data, muscle state), the tendon forces that acted (N) and the
     (2, 3) ground reaction force on the right and left foot (N, world frame).
     """
@@ -122,7 +129,7 @@ def physics_step(m: mjx.Model, info: ModelInfo, p: mus.MuscleParams,
         d = mjx.fwd_position(m, d)
         d = mjx.fwd_velocity(m, d)
     else:
-        d = _smooth_dynamics(m, d, info.tree)
+        d = _smooth_dynamics(m, d, info.tree if rigid_body == "tree" else None)
     force, dF_dL, dF_dv = tendon_forces_and_slopes(tendon, d, ms, p)
     qfrc, k_lim, c_lim = limit_forces(info, d, m.nv)
     ten_J = d._impl.ten_J
@@ -139,7 +146,8 @@ def physics_step(m: mjx.Model, info: ModelInfo, p: mus.MuscleParams,
         qacc = spd_solve(step_m, total)
         d = d.replace(qacc=qacc)
     else:
-        c = hc.sphere_forces_and_slopes(m, d, spheres, floor_normal)
+        c = hc.sphere_forces_and_slopes(m, d, spheres, floor_normal,
+                                        generic_jacobians=rigid_body == "mjx")
         # Tendon tension pulls along -dL/dq: the actuator transmission, done directly.
         qfrc = qfrc + c.qfrc - ten_J.T @ force
         qfrc_smooth = qfrc - d.qfrc_bias
@@ -211,10 +219,11 @@ def unrolled_spd_solve(a: jax.Array, b: jax.Array) -> jax.Array:
     return jnp.stack(x)
 
 
-def _smooth_dynamics(m: mjx.Model, d: mjx.Data, tree: kin.Tree) -> mjx.Data:
+def _smooth_dynamics(m: mjx.Model, d: mjx.Data, tree: kin.Tree | None) -> mjx.Data:
     """MJX's fwd_position + fwd_velocity, less what this model never uses, specialised
     to its joint tree: kinematics and tendons unrolled (:mod:`mjx_posture.sim.kinematics`),
     inertia and bias forces with static ancestry tables (:mod:`mjx_posture.sim.rigid_body`).
+    With ``tree=None``, MJX's own generic functions for the same passes.
 
     Valid when there are no MuJoCo contacts or other constraints, no joint or tendon
     springs, damping or armature, no cameras and no actuators of MuJoCo's own (the
@@ -224,6 +233,14 @@ def _smooth_dynamics(m: mjx.Model, d: mjx.Data, tree: kin.Tree) -> mjx.Data:
     bias (whose tendon Jacobian time derivative is the most expensive item there) and
     the factorisation of M (``physics_step`` factors its implicit step matrix instead).
     """
+    if tree is None:
+        d = mjx_smooth.kinematics(m, d)
+        d = mjx_smooth.com_pos(m, d)
+        d = mjx_smooth.tendon(m, d)
+        d = mjx_smooth.crb(m, d)
+        d = d.tree_replace({"_impl.ten_velocity": d._impl.ten_J @ d.qvel})
+        d = mjx_smooth.com_vel(m, d)
+        return mjx_smooth.rne(m, d)
     d = kin.kinematics(m, d, tree)
     d = rb.com_pos(m, d, tree)
     d = kin.tendon(m, d, tree)
@@ -249,6 +266,8 @@ def foot_grf(info: ModelInfo, m: mjx.Model, d: mjx.Data) -> jax.Array:
     onehot = jnp.asarray(np.eye(2)[info.foot_of_contact].T, f.dtype)  # (2, ncon)
     return onehot @ f
 
+
+RIGID_BODIES = typing.get_args(RigidBody)  # the config's choices, named once
 
 # The solves by name, for benchmarks that force one (``--solver``); "auto" is spd_solve.
 SPD_SOLVES = dict(auto=spd_solve, unrolled=unrolled_spd_solve, lapack=library_spd_solve)
