@@ -134,7 +134,8 @@ class EnvConfig:
     # The rigid-body functions under the Hunt-Crossley physics step and the observation:
     # tree = this model's joint tree unrolled (sim/kinematics.py, sim/rigid_body.py; half
     # the compile on CPU and GPU), mjx = MJX's generic smooth pipeline and mjx.jac (the
-    # code before them; 6-15 % more env steps/s on an H100 at 4096-16384 envs, BENCHMARKS.md).
+    # code before them, which stepped 6-15 % more envs/s on an H100 at 4096-16384 envs;
+    # this option is not timed on a GPU yet, BENCHMARKS.md).
     # The same physics to float32 rounding (tests/test_env.py).
     rigid_body: RigidBody = "tree"
     reward: RewardConfig = RewardConfig()
