@@ -86,9 +86,8 @@ def bench_mjx(batch: int, steps: int, repeats: int, substeps: int, tendon: str,
     nonfinite = float(jnp.sum(states.info["nonfinite"]))
     t = statistics.median(times)
     return dict(backend="mjx", batch=batch, steps=steps, substeps=substeps, tendon=tendon,
-                contact=contact, obs_estimator=obs_estimator, rigid_body=rigid_body, devices=devices,
-                compile_s=compile_s,
-                seconds=t,
+                contact=contact, obs_estimator=obs_estimator, rigid_body=rigid_body,
+                devices=devices, compile_s=compile_s, seconds=t,
                 steps_per_s=batch * steps / t, physics_steps_per_s=batch * steps * substeps / t,
                 nonfinite_envs=nonfinite)
 
@@ -150,8 +149,8 @@ def main(argv=None):
     ap.add_argument("--devices", type=int, default=1,
                     help="mjx: shard the batch over N devices (on a CPU, N cores)")
     from mjx_posture.sim.estimation import ESTIMATORS
-
     from mjx_posture.sim.physics import RIGID_BODIES
+
     ap.add_argument("--rigid-body", choices=RIGID_BODIES, default="tree",
                     help="mjx: the env's rigid_body (mjx: MJX's generic smooth pipeline)")
     ap.add_argument("--obs-estimator", choices=ESTIMATORS, default="none",

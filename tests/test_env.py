@@ -253,9 +253,10 @@ def test_bad_input_is_reported_clearly(env):
 def test_rigid_body_option_reaches_the_step(env, monkeypatch):
     """``rigid_body: mjx`` hands the physics step MJX's generic functions: the smooth
     dynamics without the tree, the contact Jacobians by ``mjx.jac`` and the observation's
-    kinematics by ``mjx.kinematics``. Their values are the tree's (tests/test_physics.py);
-    here the env's wiring, recorded while tracing its step with the tree's functions in
-    their place (MJX's pipeline takes ~25 s to trace on a CPU and 3-4x the tree's compile)."""
+    kinematics by ``mjx.kinematics``. Their values are the tree's
+    (``test_rigid_body_mjx_steps_like_the_tree``, marked slow); here the env's wiring,
+    recorded while tracing its step with the tree's functions in their place (MJX's
+    pipeline takes ~25 s to trace on a CPU and 3-4x the tree's compile)."""
     from mujoco import mjx
 
     from mjx_posture.sim import contact as hc
@@ -265,12 +266,22 @@ def test_rigid_body_option_reaches_the_step(env, monkeypatch):
     seen = []
     smooth, contact, kinematics = (physics._smooth_dynamics, hc.sphere_forces_and_slopes,
                                    kin.kinematics)
-    monkeypatch.setattr(physics, "_smooth_dynamics", lambda m, d, tree: (
-        seen.append(("smooth", tree is None)), smooth(m, d, env.info.tree))[1])
-    monkeypatch.setattr(hc, "sphere_forces_and_slopes", lambda *a, generic_jacobians=False: (
-        seen.append(("jac", generic_jacobians)), contact(*a))[1])
-    monkeypatch.setattr(mjx, "kinematics", lambda m, d: (
-        seen.append(("obs", True)), kinematics(m, d, env.info.tree))[1])
+
+    def smooth_spy(m, d, tree):
+        seen.append(("smooth", tree is None))
+        return smooth(m, d, env.info.tree)
+
+    def contact_spy(*args, generic_jacobians=False):
+        seen.append(("jac", generic_jacobians))
+        return contact(*args)
+
+    def kinematics_spy(m, d):
+        seen.append(("obs", True))
+        return kinematics(m, d, env.info.tree)
+
+    monkeypatch.setattr(physics, "_smooth_dynamics", smooth_spy)
+    monkeypatch.setattr(hc, "sphere_forces_and_slopes", contact_spy)
+    monkeypatch.setattr(mjx, "kinematics", kinematics_spy)
     s, u = env.reset(jax.random.PRNGKey(0)), jnp.zeros(22)
     for kind, generic in (("tree", False), ("mjx", True)):
         seen.clear()
