@@ -5,6 +5,9 @@
 # The clone is the shipped one (pretrained:clone_es, runs/bc2:imitation bit for bit) unless
 # CLONE names a run's checkpoint carried in (RUN_DIR:NAME).
 #   [CONFIG=gpu_warmstart_sweep] bash benchmarks/gpu_warmstart.sh RUN_DIR TRAIN_SECONDS [train args, e.g. --seeds 3]
+# EVAL_HORIZON (s, default 60), EVAL_PER (draws per condition, default 4), EVAL_ALSO (the
+# checkpoints evaluated besides latest) and EVAL_TIMEOUT (s, none by default: it keeps a
+# long evaluation inside the call, so that the files still come back) set the evaluation.
 # latest (with the replay of every seed: GBs) is written only at the end, and stays on
 # the machine: an existing run there is resumed.
 RUN=${1:-runs/ws_gpu}; BUDGET=${2:-300}; shift 2
@@ -25,8 +28,8 @@ for seed in sorted({r["seed"] for r in rows}, key=int):  # ~12 rows per agent, i
 P
 for ck in latest ${EVAL_ALSO-finetune_best_median10}; do
   [ -d "$RUN/checkpoints/$ck" ] || continue
-  python3 -m mjx_posture.evaluate --run "$RUN" --checkpoint $ck --protocol drop --horizon 60 \
-    --per-condition ${EVAL_PER:-4} --block 512 --no-figures --out "$RUN/eval_drop60_$ck" 2>&1 | grep -v -i warp | tail -8
+  ${EVAL_TIMEOUT:+timeout $EVAL_TIMEOUT} python3 -m mjx_posture.evaluate --run "$RUN" --checkpoint $ck --protocol drop --horizon ${EVAL_HORIZON:-60} \
+    --per-condition ${EVAL_PER:-4} --block 512 --no-figures --out "$RUN/eval_drop${EVAL_HORIZON:-60}_$ck" 2>&1 | grep -v -i warp | tail -8
 done
 # Files come back at most 16 MiB each: the run's record in one, each kept checkpoint in
 # its own (latest, with the replay, stays on the machine).
