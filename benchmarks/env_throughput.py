@@ -48,7 +48,7 @@ def machine_info() -> dict:
 
 def bench_mjx(batch: int, steps: int, repeats: int, substeps: int, tendon: str,
               contact: str, devices: int = 1, obs_estimator: str = "none",
-              rigid_body: str = "tree") -> dict:
+              rigid_body: str = "auto") -> dict:
     import jax
     import jax.numpy as jnp
 
@@ -86,7 +86,7 @@ def bench_mjx(batch: int, steps: int, repeats: int, substeps: int, tendon: str,
     nonfinite = float(jnp.sum(states.info["nonfinite"]))
     t = statistics.median(times)
     return dict(backend="mjx", batch=batch, steps=steps, substeps=substeps, tendon=tendon,
-                contact=contact, obs_estimator=obs_estimator, rigid_body=rigid_body,
+                contact=contact, obs_estimator=obs_estimator, rigid_body=env.rigid_body,
                 devices=devices, compile_s=compile_s, seconds=t,
                 steps_per_s=batch * steps / t, physics_steps_per_s=batch * steps * substeps / t,
                 nonfinite_envs=nonfinite)
@@ -151,8 +151,9 @@ def main(argv=None):
     from mjx_posture.sim.estimation import ESTIMATORS
     from mjx_posture.sim.physics import RIGID_BODIES
 
-    ap.add_argument("--rigid-body", choices=RIGID_BODIES, default="tree",
-                    help="mjx: the env's rigid_body (mjx: MJX's generic smooth pipeline)")
+    ap.add_argument("--rigid-body", choices=RIGID_BODIES, default="auto",
+                    help="mjx: the env's rigid_body (mjx: MJX's generic smooth pipeline; "
+                         "auto: mjx on a GPU, tree elsewhere; the JSON names the one that ran)")
     ap.add_argument("--obs-estimator", choices=ESTIMATORS, default="none",
                     help="mjx: the env's obs_estimator (kinematic: the pose fitted each step)")
     ap.add_argument("--out", type=Path, help="write results JSON here")

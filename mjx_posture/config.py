@@ -21,7 +21,7 @@ from typing import Literal
 # The env's obs_estimator choices (mjx_posture.sim.estimation.ESTIMATORS reads them here).
 Estimator = Literal["none", "kinematic"]
 # The env's rigid_body choices (mjx_posture.sim.physics.RIGID_BODIES reads them here).
-RigidBody = Literal["tree", "mjx"]
+RigidBody = Literal["auto", "tree", "mjx"]
 
 
 class ConfigError(ValueError):
@@ -132,12 +132,13 @@ class EnvConfig:
     # mjx_posture.sim.estimation). A noise-free observation is the same under both.
     obs_estimator: Estimator = "none"
     # The rigid-body functions under the Hunt-Crossley physics step and the observation:
-    # tree = this model's joint tree unrolled (sim/kinematics.py, sim/rigid_body.py; half
-    # the compile on CPU and GPU), mjx = MJX's generic smooth pipeline and mjx.jac (the
-    # code before them, which stepped 6-15 % more envs/s on an H100 at 4096-16384 envs;
-    # this option is not timed on a GPU yet, BENCHMARKS.md).
-    # The same physics to float32 rounding (tests/test_env.py).
-    rigid_body: RigidBody = "tree"
+    # tree = this model's joint tree unrolled (sim/kinematics.py, sim/rigid_body.py; a
+    # third to a half of the compile), mjx = MJX's generic smooth pipeline and mjx.jac,
+    # auto = mjx where JAX's default backend is a GPU (on an H200, same call: 2-15 % more
+    # env steps/s at 1024-16384 envs, none at 32768), tree elsewhere (on a CPU MJX's
+    # pipeline compiles 3-4x as long at the same speed). BENCHMARKS.md has both. The
+    # same physics to float32 rounding (tests/test_env.py).
+    rigid_body: RigidBody = "auto"
     reward: RewardConfig = RewardConfig()
 
 

@@ -124,6 +124,8 @@ class PostureEnv:
                         if config.contact == "hunt_crossley" else None)
         self.params = mus.default_params()
         self.dt = config.control_dt
+        # ``auto`` settles here, once per env, on the backend the env is built under.
+        self.rigid_body = physics.resolve_rigid_body(config.rigid_body)
         self.body_weight = self.info.total_mass * GRAVITY
         self._template = self._make_template()
         self._estimate = estimation.make(config.obs_estimator, self)
@@ -251,13 +253,13 @@ class PostureEnv:
             d, ms, _ = carry
             d, ms, _, grf = physics.physics_step(m, self.info, self.params, self.config.tendon,
                                                  d, ms, u, self.spheres, normal,
-                                                 self.config.rigid_body)
+                                                 self.rigid_body)
             return d, ms, grf
 
         grf0 = jnp.zeros((2, 3), jnp.float32)
         d, ms, grf = jax.lax.fori_loop(0, self.config.substeps, body,
                                        (state.data, state.muscle, grf0))
-        d_kin = (kin.kinematics(m, d, self.info.tree) if self.config.rigid_body == "tree"
+        d_kin = (kin.kinematics(m, d, self.info.tree) if self.rigid_body == "tree"
                  else mjx.kinematics(m, d))
         clean = self.observe(d_kin, d.qacc, ms.activation)
         obs = self.perceive(clean, sc.obs_sigma, k_obs)

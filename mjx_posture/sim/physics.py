@@ -100,7 +100,7 @@ def tendon_forces_and_slopes(tendon: str, d: mjx.Data, ms: MuscleState, p: mus.M
 def physics_step(m: mjx.Model, info: ModelInfo, p: mus.MuscleParams,
                  tendon: Literal["elastic", "rigid"], d: mjx.Data, ms: MuscleState,
                  excitation: jax.Array, spheres: hc.Spheres | None = None,
-                 floor_normal: jax.Array | None = None, rigid_body: RigidBody = "tree"):
+                 floor_normal: jax.Array | None = None, rigid_body: RigidBody = "auto"):
     """Advance physics and muscles by one timestep ``m.opt.timestep``.
 
     With ``spheres`` the feet touch the floor through the Hunt-Crossley law
@@ -119,17 +119,19 @@ def physics_step(m: mjx.Model, info: ModelInfo, p: mus.MuscleParams,
 
     ``rigid_body`` picks the kinematics, inertia and bias forces and the contact points'
     Jacobians under the Hunt-Crossley step (one of :data:`RIGID_BODIES`, the env's
-    ``rigid_body``): the model's joint tree unrolled, or MJX's generic functions.
+    ``rigid_body``): the model's joint tree unrolled, MJX's generic functions, or
+    (``auto``) whichever :func:`resolve_rigid_body` picks for JAX's default backend.
 
     Returns the new (data, muscle state), the tendon forces that acted (N) and the
     (2, 3) ground reaction force on the right and left foot (N, world frame).
     """
     dt = m.opt.timestep
+    tree = info.tree if resolve_rigid_body(rigid_body) == "tree" else None
     if spheres is None:
         d = mjx.fwd_position(m, d)
         d = mjx.fwd_velocity(m, d)
     else:
-        d = _smooth_dynamics(m, d, info.tree if rigid_body == "tree" else None)
+        d = _smooth_dynamics(m, d, tree)
     force, dF_dL, dF_dv = tendon_forces_and_slopes(tendon, d, ms, p)
     qfrc, k_lim, c_lim = limit_forces(info, d, m.nv)
     ten_J = d._impl.ten_J
@@ -147,7 +149,7 @@ def physics_step(m: mjx.Model, info: ModelInfo, p: mus.MuscleParams,
         d = d.replace(qacc=qacc)
     else:
         c = hc.sphere_forces_and_slopes(m, d, spheres, floor_normal,
-                                        generic_jacobians=rigid_body == "mjx")
+                                        generic_jacobians=tree is None)
         # Tendon tension pulls along -dL/dq: the actuator transmission, done directly.
         qfrc = qfrc + c.qfrc - ten_J.T @ force
         qfrc_smooth = qfrc - d.qfrc_bias
@@ -268,6 +270,17 @@ def foot_grf(info: ModelInfo, m: mjx.Model, d: mjx.Data) -> jax.Array:
 
 
 RIGID_BODIES = typing.get_args(RigidBody)  # the config's choices, named once
+
+
+def resolve_rigid_body(rigid_body: RigidBody, platform: str | None = None) -> Literal["tree", "mjx"]:
+    """The pipeline ``rigid_body`` stands for: ``auto`` is ``mjx`` on a GPU (faster there,
+    BENCHMARKS.md) and ``tree`` elsewhere (the CPU compiles it 3-4x faster);
+    ``platform`` defaults to JAX's default backend."""
+    if rigid_body not in RIGID_BODIES:
+        raise ValueError(f"rigid_body must be one of {list(RIGID_BODIES)} (got {rigid_body!r})")
+    if rigid_body != "auto":
+        return rigid_body
+    return "mjx" if (platform or jax.default_backend()) == "gpu" else "tree"
 
 # The solves by name, for benchmarks that force one (``--solver``); "auto" is spd_solve.
 SPD_SOLVES = dict(auto=spd_solve, unrolled=unrolled_spd_solve, lapack=library_spd_solve)
