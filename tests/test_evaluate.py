@@ -147,6 +147,76 @@ def test_sharded_evaluation_matches(const_evaluator):
         Evaluator(env, agent, horizon=HORIZON, block=6, devices=4)
 
 
+def const_seeds(ev, us) -> dict:
+    """A run's stacked training seeds (as an ES run stores them): seed i excites at us[i]."""
+    return jax.tree_util.tree_map(lambda *x: np.stack(x), *[const(ev, u) for u in us])
+
+
+# Two seeds that end differently in the same blocks: falls, and a blow-up at once. The
+# CLI test below skips a third seed between them: the same 2-seed compiled program.
+SEED_EXCITATIONS = (0.05, np.nan)
+
+
+def test_seed_batched_evaluation_matches_the_per_seed_loop(const_evaluator):
+    """Every seed of a stack in one compiled call per block gives each seed's own standing
+    times and broken codes, bit for bit on a CPU (so far: here at 10 tests per block, and
+    by hand at one per block for a 3-seed trained run and over 4 host devices)."""
+    tests = build_trials(["drop"], 1, (12190,))
+    st, broken = const_evaluator.standing_times_seeds(
+        const_seeds(const_evaluator, SEED_EXCITATIONS), None, tests)
+    assert st.shape == broken.shape == (len(SEED_EXCITATIONS), len(tests))
+    for i, u in enumerate(SEED_EXCITATIONS):
+        one, one_broken = const_evaluator.standing_times(const(const_evaluator, u), None, tests)
+        np.testing.assert_array_equal(st[i], one)
+        np.testing.assert_array_equal(broken[i], one_broken)
+    assert np.all(broken[0] == 0) and np.all(broken[1] == 1)  # the seeds did not mix
+    assert np.all(st[0] > 0.5) and np.allclose(st[1], const_evaluator.env.dt)
+
+
+def test_evaluate_run_batches_seeds_on_request(const_evaluator, monkeypatch, capsys):
+    """``--batch-seeds on`` gives the per-seed loop's results, labels and skipped seeds,
+    and says so in each seed's meta; ``auto`` batches on a GPU only."""
+    from mjx_posture.config import EnvConfig
+    from mjx_posture.eval import evaluate
+
+    for option, gpu, cpu in (("auto", True, False), ("on", True, True), ("off", False, False)):
+        assert (evaluate.batch_seeds(option, "gpu"), evaluate.batch_seeds(option, "cpu")) == (gpu, cpu)
+    with pytest.raises(ValueError, match="--batch-seeds 'yes': expected auto, on or off"):
+        evaluate.batch_seeds("yes", "cpu")
+    with pytest.raises(SystemExit):
+        evaluate.parse_args(["--run", "r", "--out", "o", "--batch-seeds", "yes"])
+    assert capsys.readouterr().err.count("invalid choice: 'yes'") == 1
+
+    # A 3-seed ES-style run whose seed 1 recorded no checkpoint value, through the module's
+    # evaluator (tracing its programs again would cost more than the rollouts) and with
+    # no example episode.
+    actors = const_seeds(const_evaluator, (SEED_EXCITATIONS[0], 0.0, SEED_EXCITATIONS[1]))
+    monkeypatch.setattr(evaluate, "load_agent", lambda run, ck: (
+        const_evaluator.agent, actors, None, EnvConfig(), 7, {"value": [1.0, -np.inf, 2.0]}))
+
+    def evaluator(env, agent, horizon, block, devices):
+        assert (horizon, block, devices) == (HORIZON, CONST_BLOCK, 1)
+        return const_evaluator
+
+    monkeypatch.setattr(evaluate, "Evaluator", evaluator)
+    monkeypatch.setattr(evaluate, "record_episode", lambda *a, **k: {})
+    results = {}
+    for option in ("off", "on"):
+        args = evaluate.parse_args(["--run", "r", "--out", "o", "--protocol", "drop",
+                                    "--per-condition", "1", "--seeds", "12190", "--horizon",
+                                    str(HORIZON), "--block", str(CONST_BLOCK), "--batch-seeds", option])
+        results[option] = evaluate.evaluate_run(args.run, "best", ["drop"], args, "r")[0]
+    assert "r: seed 1 has no 'best' point; skipped" in capsys.readouterr().err
+    off, on = results["off"], results["on"]
+    assert list(off) == list(on) == ["r#0", "r#2"]
+    for label in off:
+        assert json.dumps(on[label]["protocols"]) == json.dumps(off[label]["protocols"])  # NaN too
+        a, b = dict(off[label]["meta"]), dict(on[label]["meta"])
+        assert b.pop("batched_seeds") == 2 and "batched_seeds" not in a
+        a.pop("wall_s"), b.pop("wall_s")
+        assert a == b
+
+
 def test_broken_simulation_is_never_standing_time(const_evaluator):
     """A blow-up (NaN excitations) ends the test at once, is counted, and never enters
     the statistics."""

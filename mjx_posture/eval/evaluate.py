@@ -34,6 +34,12 @@ default block is 1: XLA's CPU vector code rounds a few ULP differently depending
 which envs share a SIMD register, and a falling body can turn that into a one-step
 (0.01 s) difference in roughly one test in ten; with one test per block the result is
 exactly independent of how many tests run. ``--block N`` trades that for speed.
+Every training seed of a run sees the same blocks, tests and keys. ``--batch-seeds on``
+runs all the seeds of a block in one compiled call (the seed axis vmapped over the
+parameters), which on a GPU costs about what one seed does, since a block's control step
+there is latency-bound; ``off`` runs one seed after the other. The default, ``auto``, is on
+a GPU only: a CPU's time grows with the envs anyway, and a batch of another shape is not
+guaranteed to round like one seed at a time, so CPU results stay exactly as they were.
 """
 
 from __future__ import annotations
@@ -75,6 +81,9 @@ def parse_args(argv=None):
                     help="envs per compiled block (default: 512 on GPU, 1 on CPU, see above)")
     ap.add_argument("--devices", type=int, default=0,
                     help="split each block over N devices (default: all GPUs; 1 on CPU)")
+    ap.add_argument("--batch-seeds", choices=("auto", "on", "off"), default="auto",
+                    help="evaluate a run's training seeds in one compiled batch per block "
+                         "(default auto: on a GPU only, see above)")
     ap.add_argument("--episode-seconds", type=float, default=20.0,
                     help="length of the recorded example episode (figures, video, export)")
     ap.add_argument("--out", type=Path, required=True, help="output directory")
@@ -92,6 +101,14 @@ def protocols_from(arg: str):
     if bad or not names:
         raise SystemExit(f"--protocol {arg!r}: unknown {bad or arg}; allowed: all, {', '.join(PROTOCOLS)}")
     return names
+
+
+def batch_seeds(option: str, platform: str) -> bool:
+    """Whether ``--batch-seeds option`` batches a run's seeds on a ``platform`` backend:
+    ``auto`` does on a GPU only, so CPU results stay those of one seed at a time."""
+    if option not in ("auto", "on", "off"):
+        raise ValueError(f"--batch-seeds {option!r}: expected auto, on or off")
+    return platform == "gpu" if option == "auto" else option == "on"
 
 
 def evaluate_run(run: Path, checkpoint: str, protocols, args, label_prefix: str):
@@ -116,19 +133,40 @@ def evaluate_run(run: Path, checkpoint: str, protocols, args, label_prefix: str)
     agents = describe_agents(meta, n_seeds)
     variants = agent_variants(meta, n_seeds)
     values = meta.get("value")  # best_* checkpoints: -inf for a seed that recorded none
-    out, episodes = {}, {}
+    seeds = []
     for s in range(n_seeds):
         if values is not None and not np.isfinite(values[s]):
             print(f"{run}: seed {s} has no {checkpoint!r} point; skipped", file=sys.stderr)
-            continue
+        else:
+            seeds.append(s)
+    labels = {s: label_prefix if n_seeds == 1 else f"{label_prefix}#{s}" for s in seeds}
+    # A lone seed gains nothing from the batch and would compile a second program.
+    batched = len(seeds) > 1 and batch_seeds(args.batch_seeds, jax.devices()[0].platform)
+
+    def started(s):
+        print(f"{labels[s]}: {len(tests)} tests ({', '.join(protocols)}), horizon {args.horizon:g} s ...",
+              file=sys.stderr, flush=True)
+
+    times = {}  # seed -> (standing, broken, wall s)
+    if batched:
+        for s in seeds:
+            started(s)
+        t0 = time.perf_counter()
+        st, broken = ev.standing_times_seeds(jax.tree_util.tree_map(lambda x: x[seeds], actors),
+                                             jax.tree_util.tree_map(lambda x: x[seeds], norm), tests)
+        wall = (time.perf_counter() - t0) / len(seeds)  # each seed's share of the batch
+        times = {s: (st[i], broken[i], wall) for i, s in enumerate(seeds)}
+    out, episodes = {}, {}
+    for s in seeds:
         actor = jax.tree_util.tree_map(lambda x: jnp.asarray(x[s]), actors)
         nrm = jax.tree_util.tree_map(lambda x: jnp.asarray(x[s]), norm)
-        label = label_prefix if n_seeds == 1 else f"{label_prefix}#{s}"
-        print(f"{label}: {len(tests)} tests ({', '.join(protocols)}), horizon {args.horizon:g} s ...",
-              file=sys.stderr, flush=True)
-        t0 = time.perf_counter()
-        st, broken = ev.standing_times(actor, nrm, tests)
-        wall = time.perf_counter() - t0
+        label = labels[s]
+        if not batched:
+            started(s)
+            t0 = time.perf_counter()
+            st, broken = ev.standing_times(actor, nrm, tests)
+            times[s] = (st, broken, time.perf_counter() - t0)
+        st, broken, wall = times[s]
         ok = broken == 0
         mean = f"{st[ok].mean():.2f} s" if ok.any() else "-"
         print(f"{label}: mean standing {mean} over {ok.sum()} tests; broken: "
@@ -140,7 +178,8 @@ def evaluate_run(run: Path, checkpoint: str, protocols, args, label_prefix: str)
                                     seed_index=s, n_seeds=n_seeds, agent=agents[s],
                                     variant=variants[s],
                                     n_tests=len(tests), wall_s=wall,
-                                    device=jax.devices()[0].device_kind, horizon=args.horizon))
+                                    device=jax.devices()[0].device_kind, horizon=args.horizon,
+                                    **({"batched_seeds": len(seeds)} if batched else {})))
         sc = Scenario.make(drop_height=0.02, time_limit=args.episode_seconds)
         episodes[label] = record_episode(env, agent, actor, nrm, sc, jax.random.PRNGKey(PAPER_TEST_SEEDS[0]),
                                          int(round(args.episode_seconds / env.dt)))

@@ -96,7 +96,14 @@ def default_block() -> int:
 
 
 class Evaluator:
-    """Compiled, blocked standing-duration rollouts for one env configuration."""
+    """Compiled, blocked standing-duration rollouts for one env configuration.
+
+    :meth:`standing_times` runs one agent's parameters; :meth:`standing_times_seeds` runs
+    a stack of them (a run's training seeds) through the same blocks, every seed in the
+    same compiled call. With ``devices`` > 1 each block's envs are split over the devices
+    in both: the seeds' outputs are split along their env axis (axis 1) and the seeds'
+    parameters are replicated, so the seed-batched path works on a mesh too.
+    """
 
     def __init__(self, env, agent, horizon: float, block: int | None = None, chunk: int = 100,
                  devices: int = 1):
@@ -117,27 +124,30 @@ class Evaluator:
             out = episodes.until_fallen(env, act, reset_with(keys, sc), max_steps, valid, chunk)
             return out.standing, out.code, out.steps
 
+        # Every seed shares the block's scenario, keys and padding, so each sees exactly
+        # the tests it sees alone.
+        seeds = jax.vmap(run, in_axes=(0, 0, None, None, None))
         if mesh is None:
-            self._run = jax.jit(run)
+            # jit compiles on the first call: the seed-batched program only when used.
+            self._run, self._run_seeds = jax.jit(run), jax.jit(seeds)
         else:
             from jax.sharding import NamedSharding, PartitionSpec as P
 
             rep, split = NamedSharding(mesh, P()), NamedSharding(mesh, P(dv.AXIS))
-            self._run = jax.jit(run, in_shardings=(rep, rep, split, split, split),
-                                out_shardings=(split, split, rep))
+            ins = (rep, rep, split, split, split)
+            self._run = jax.jit(run, in_shardings=ins, out_shardings=(split, split, rep))
+            per_seed = NamedSharding(mesh, P(None, dv.AXIS))  # (seeds, envs): the envs split
+            self._run_seeds = jax.jit(seeds, in_shardings=ins,
+                                      out_shardings=(per_seed, per_seed, rep))
 
-    def standing_times(self, actor, norm, tests: TrialSet) -> tuple[np.ndarray, np.ndarray]:
-        """(standing duration (s), broken code) of every test, in blocks of ``self.block``.
-
-        The code is 0 for a test that ended by a fall or the horizon, 1 for one that ended
-        in a non-finite state, 2 for a physically implausible one: those two are failures
-        of the simulation, not standing time, and :func:`summarise` keeps them apart."""
+    def _blocks(self, tests: TrialSet):
+        """(test indices, (scenario, keys, valid)) of each block of ``tests``; the last
+        block is padded with copies of its last test, masked out by ``valid``."""
         import jax.numpy as jnp
 
         from mjx_posture.sim.scenario import Scenario
 
         n = len(tests)
-        out, broken = np.zeros(n), np.zeros(n, int)
         keys = np.stack([np.asarray(trial_key(p, c, s, d)) for p, c, s, d in
                          zip(tests.protocol, tests.condition, tests.seed, tests.draw)])
         for start in range(0, n, self.block):
@@ -152,9 +162,38 @@ class Evaluator:
                           col(tests.obs_sigma), col(tests.act_sigma),
                           jnp.full(self.block, self.horizon, jnp.float32))
             valid = jnp.asarray(np.arange(self.block) < len(idx))
-            st, why, _ = self._run(actor, norm, sc, jnp.asarray(keys[take]), valid)
+            yield idx, (sc, jnp.asarray(keys[take]), valid)
+
+    def standing_times(self, actor, norm, tests: TrialSet) -> tuple[np.ndarray, np.ndarray]:
+        """(standing duration (s), broken code) of every test, in blocks of ``self.block``.
+
+        The code is 0 for a test that ended by a fall or the horizon, 1 for one that ended
+        in a non-finite state, 2 for a physically implausible one: those two are failures
+        of the simulation, not standing time, and :func:`summarise` keeps them apart."""
+        n = len(tests)
+        out, broken = np.zeros(n), np.zeros(n, int)
+        for idx, block in self._blocks(tests):
+            st, why, _ = self._run(actor, norm, *block)
             out[idx] = np.asarray(st)[: len(idx)]
             broken[idx] = np.asarray(why)[: len(idx)]
+        return out, broken
+
+    def standing_times_seeds(self, actors, norms, tests: TrialSet) -> tuple[np.ndarray, np.ndarray]:
+        """:meth:`standing_times` of every seed of ``actors`` and ``norms`` (pytrees with a
+        leading seed axis; ``norms`` may be None), each of shape (seeds, tests), with one
+        compiled call per block for all the seeds at once.
+
+        The same tests and keys as one seed at a time; bit for bit the same numbers
+        wherever this was compared on a CPU, but another batch shape may round a few
+        ULP differently (see :mod:`mjx_posture.eval.evaluate` on blocks)."""
+        import jax
+
+        s, n = jax.tree_util.tree_leaves(actors)[0].shape[0], len(tests)
+        out, broken = np.zeros((s, n)), np.zeros((s, n), int)
+        for idx, block in self._blocks(tests):
+            st, why, _ = self._run_seeds(actors, norms, *block)
+            out[:, idx] = np.asarray(st)[:, : len(idx)]
+            broken[:, idx] = np.asarray(why)[:, : len(idx)]
         return out, broken
 
 
