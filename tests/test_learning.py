@@ -39,7 +39,7 @@ def toy_config(**kw):
 # that program through the compilation cache instead of compiling it again.
 SMALL_NETWORK = dict(observer_sizes=[32, 32], num_policies=2, policy_hidden=64,
                      coordinator_hidden=32, critic_sizes=[64, 64])
-SMALL_DDPG = dict(batch_size=32, buffer_size=4000, warmup_steps=16, updates_per_step=1,
+SMALL_DDPG = dict(batch_size=32, buffer_size=4000, warmup_steps=16, updates_per_step=2,
                   actor_lr=1e-3, critic_lr=1e-3, noise_sigma=0.1)
 # Sharded over 4 devices (test_sharding) and one: several updates per step.
 SHARDED = dict(num_envs=16, chunk_steps=50, ddpg=dict(
@@ -48,7 +48,8 @@ SHARDED = dict(num_envs=16, chunk_steps=50, ddpg=dict(
 
 
 def short_config(num_seeds=1, normalize_obs=True, **kw):
-    """A few chunks of 40 iterations of 8 envs, updates from the third iteration on."""
+    """A few chunks of 40 iterations of 8 envs, two updates per iteration from the third
+    iteration on."""
     return toy_config(num_seeds=num_seeds, num_envs=8, chunk_steps=40,
                       network=dict(SMALL_NETWORK, normalize_obs=normalize_obs), ddpg=SMALL_DDPG,
                       **kw)
@@ -189,13 +190,17 @@ def test_sample_then_insert_reads_before_writing():
 
 
 @pytest.mark.parametrize("updates_per_step", [1, 2])
-def test_training_loop_writes_the_replay_buffer_in_place(tmp_path, updates_per_step):
+def test_training_loop_writes_the_replay_buffer_in_place(request, tmp_path, updates_per_step):
     """A copy of the buffer per iteration once cost 280 ms at the paper's 1e6 transitions
-    on a CPU; the compiled chunk must hold no copy of a buffer-sized array. (The configs
-    of the short runs below, one and two updates per step: the same programs.)"""
-    cfg = short_config() if updates_per_step == 1 else toy_config(**SHARDED)
+    on a CPU; the compiled chunk must hold no copy of a buffer-sized array. (The programs
+    of the toy run below, one update per step, and of the short runs, two: compiled
+    again here they load from the compilation cache.)"""
+    if updates_per_step == 1:
+        tr = request.getfixturevalue("toy_run")[3]
+    else:
+        tr = Trainer(short_config(), tmp_path, env=PointReach(), progress=False, devices=1)
+    cfg = tr.cfg
     assert cfg.ddpg.updates_per_step == updates_per_step
-    tr = Trainer(cfg, tmp_path, env=PointReach(), progress=False, devices=1)
     carry = tr.init_carry()
     hlo = tr._chunk.lower(carry, tr.plan, tr.hparams, {}).compile().as_text()
     rows = cfg.ddpg.buffer_size // cfg.num_envs
@@ -486,7 +491,8 @@ def toy_run(tmp_path_factory):
     tr.run(checkpoint_every=1000)
     with (out / "metrics.csv").open() as f:
         rows = list(csv.DictReader(f))
-    return out, rows, compiles, tr
+    # A copy: the listener stays registered, and later tests compile this program again.
+    return out, rows, list(compiles), tr
 
 
 def test_ddpg_learns_the_toy_task(toy_run):
@@ -547,19 +553,32 @@ def test_the_next_stage_starts_from_the_previous_stages_best_on_the_device(toy_r
     assert m1["env_steps"] == [int(s1[-1]["env_steps"])] and meta["seed_done"] == [True]
 
 
-def test_a_later_stage_warm_starts_from_another_run(tmp_path):
+@pytest.fixture(scope="module")
+def src_run(tmp_path_factory):
+    """Another run to warm-start from: two chunks of the short config."""
+    src = tmp_path_factory.mktemp("src")
+    Trainer(short_config(stages=[dict(name="s1", episodes=10000)]), src,
+            env=PointReach(), progress=False, devices=1).run(checkpoint_every=100, stop_after_chunks=2)
+    return src
+
+
+def later_stage_config(src, s1=20, s2=20, train=("critic",)):
+    """Two seeds and two stages, the second starting from ``src``'s best_reward (one seed
+    filling both): the program of the warm-start and the resume tests below (episodes
+    and trained parts are data)."""
+    return short_config(num_seeds=2, stages=[dict(name="s1", episodes=s1),
+                                dict(name="s2", episodes=s2, train=list(train),
+                                     init_from=f"{src}:best_reward")])
+
+
+def test_a_later_stage_warm_starts_from_another_run(tmp_path, src_run):
     """``init_from: RUN_DIR:NAME`` in a later stage: the host loads it once, the compiled
     loop puts it in place when the stage begins."""
     from mjx_posture.learn import checkpoint as ck
 
-    src = tmp_path / "src"
-    Trainer(short_config(stages=[dict(name="s1", episodes=10000)]), src,
-            env=PointReach(), progress=False, devices=1).run(checkpoint_every=100, stop_after_chunks=2)
-    tree, _ = ck.load(src, "best_reward")
-    cfg = short_config(num_seeds=2, stages=[dict(name="s1", episodes=20),
-                                            dict(name="s2", episodes=20, train=["critic"],
-                                                 init_from=f"{src}:best_reward")])
-    carry = Trainer(cfg, tmp_path / "run", env=PointReach(), progress=False, devices=1).run(checkpoint_every=100)
+    tree, _ = ck.load(src_run, "best_reward")
+    carry = Trainer(later_stage_config(src_run), tmp_path / "run", env=PointReach(), progress=False,
+                    devices=1).run(checkpoint_every=100)
     assert np.asarray(carry.finished).all() and list(np.asarray(carry.stage)) == [1, 1]
     for s in range(2):
         for got, want in zip(jax.tree_util.tree_leaves(carry.ts.actor), jax.tree_util.tree_leaves(tree["actor"])):
@@ -579,9 +598,9 @@ def test_init_from_names_a_checkpoint_of_the_previous_stage(stages, match):
         C.validate(toy_config(stages=stages))
 
 
-def test_resume_reproduces_uninterrupted_run(tmp_path):
-    cfg = short_config(stages=[dict(name="s1", episodes=60),
-                               dict(name="s2", episodes=30, train=["coordinator"])])
+def test_resume_reproduces_uninterrupted_run(tmp_path, src_run):
+    # The second stage starts from another run, which a resumed run loads again.
+    cfg = later_stage_config(src_run, s1=60, s2=30, train=["coordinator"])
     a, b = tmp_path / "a", tmp_path / "b"
     # Only the interrupted run needs a checkpoint at every chunk (its kill point's);
     # orbax saves are most of this test's time.
@@ -643,16 +662,14 @@ def test_locked_critic_stage_freezes_the_normaliser(tmp_path):
     assert not np.array_equal(a["action"], b["action"])  # the coordinator did train
 
 
-def test_warm_start_from_another_runs_policy_checkpoint(tmp_path):
+def test_warm_start_from_another_runs_policy_checkpoint(tmp_path, src_run):
     """``stages[0].init_from = RUN_DIR:NAME``: every seed starts from that run's actor and
     normaliser (a one-seed checkpoint fills all seeds), target included; a critic-only
     first stage keeps them exactly. (The source normalises its observations, so its
     normaliser is not the initial one; the warm-started run does not, so nothing moves it.)"""
     from mjx_posture.learn import checkpoint as ck
 
-    src = tmp_path / "src"
-    Trainer(short_config(stages=[dict(name="s1", episodes=10000)]), src,
-            env=PointReach(), progress=False, devices=1).run(checkpoint_every=100, stop_after_chunks=2)
+    src = src_run
     tree, _ = ck.load(src, "best_reward")
     assert float(np.asarray(tree["normalizer"]["count"])[0]) > 0
     cfg = short_config(num_seeds=3, normalize_obs=False,
