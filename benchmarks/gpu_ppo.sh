@@ -4,7 +4,9 @@
 # tensorboardX) in .whl/, OUT set.
 #   bash benchmarks/gpu_ppo.sh RUN_DIR [--config NAME] [--set SECTION.KEY=VALUE ...]
 # e.g. PPO_TIMEOUT=480 bash benchmarks/gpu_ppo.sh runs/ppo_actor --config actor_from_clone
-# (the paper's actor from the clone, mjx_posture.learn.ppo_actor).
+# (the paper's actor from the clone, mjx_posture.learn.ppo_actor). EVAL_NOISE=1 adds the
+# noise protocol (horizon 20 s, 2 per condition; ~45 s on an H200), as run for seed 0:
+#   EVAL_NOISE=1 PPO_TIMEOUT=420 bash benchmarks/gpu_ppo.sh runs/ppo_actor_s1 --config actor_from_clone --seed 1
 RUN=${1:-runs/ppo_gpu}; shift
 . benchmarks/gpu_setup.sh || exit
 RESUME=""; [ -f "$RUN/ppo_params.pkl" ] && RESUME=--resume
@@ -12,4 +14,6 @@ ${PPO_TIMEOUT:+timeout $PPO_TIMEOUT} python3 -m mjx_posture.ppo --out "$RUN" $RE
   | tee $OUT/ppo.log | grep -E "^ppo:|Error|error" | tail -30
 python3 -m mjx_posture.evaluate --run "$RUN" --protocol drop --horizon 60 --per-condition 10 \
   --block 512 --no-figures --out "$RUN/eval_drop60" 2>&1 | grep -v -i warp | tail -16
+[ -n "$EVAL_NOISE" ] && python3 -m mjx_posture.evaluate --run "$RUN" --protocol noise --horizon 20 \
+  --per-condition 2 --block 512 --no-figures --out "$RUN/eval_noise20" 2>&1 | grep -v -i warp | tail -20
 tar czf $OUT/$(basename $RUN).tgz "$RUN"
