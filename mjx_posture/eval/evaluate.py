@@ -61,6 +61,9 @@ from mjx_posture.eval.trials import (  # noqa: F401  (INCLINE_MEANS, NOISE_SIGMA
 
 
 # ---------------------------------------------------------------------------- CLI
+BATCH_SEEDS = ("auto", "on", "off")  # --batch-seeds, see the module docstring
+
+
 def parse_args(argv=None):
     ap = argparse.ArgumentParser(prog="python -m mjx_posture.evaluate", description=__doc__,
                                  formatter_class=argparse.RawDescriptionHelpFormatter)
@@ -81,7 +84,7 @@ def parse_args(argv=None):
                     help="envs per compiled block (default: 512 on GPU, 1 on CPU, see above)")
     ap.add_argument("--devices", type=int, default=0,
                     help="split each block over N devices (default: all GPUs; 1 on CPU)")
-    ap.add_argument("--batch-seeds", choices=("auto", "on", "off"), default="auto",
+    ap.add_argument("--batch-seeds", choices=BATCH_SEEDS, default="auto",
                     help="evaluate a run's training seeds in one compiled batch per block "
                          "(default auto: on a GPU only, see above)")
     ap.add_argument("--episode-seconds", type=float, default=20.0,
@@ -106,7 +109,7 @@ def protocols_from(arg: str):
 def batch_seeds(option: str, platform: str) -> bool:
     """Whether ``--batch-seeds option`` batches a run's seeds on a ``platform`` backend:
     ``auto`` does on a GPU only, so CPU results stay those of one seed at a time."""
-    if option not in ("auto", "on", "off"):
+    if option not in BATCH_SEEDS:
         raise ValueError(f"--batch-seeds {option!r}: expected auto, on or off")
     return platform == "gpu" if option == "auto" else option == "on"
 
