@@ -31,6 +31,11 @@ class CsvLog:
         os.replace(tmp, self.path)
         return self
 
+    def rows(self) -> list[dict]:
+        """The rows written so far, as strings (``csv.DictReader``'s)."""
+        with self.path.open(newline="") as f:
+            return list(csv.DictReader(f))
+
     def append(self, rows: Iterable[dict]) -> None:
         with self.path.open("a", newline="") as f:
             csv.DictWriter(f, self.fields).writerows(rows)

@@ -49,6 +49,50 @@ def test_ppo_trains_saves_and_evaluates(tmp_path):
     assert res["ppo"]["protocols"]["drop"]["n"] == 10 and res["ppo"]["protocols"]["drop"]["nonfinite"] == 0
 
 
+def test_a_run_killed_while_brax_evaluated_gets_its_row_on_resume(tmp_path, monkeypatch):
+    """Brax saves an evaluation point's parameters (``policy_params_fn``) before it
+    evaluates them (``progress_fn``), so a kill in between leaves parameters without their
+    row, as a GPU call's time limit did (RESULTS.md, PPO seed 1). The resumed call's first
+    evaluation (its step 0, with num_evals >= 2) is of those parameters and fills the row
+    in; a row already written is never written twice. Brax's ``train`` is replaced by one
+    that calls back in its order: its bookkeeping, not its learning, is under test."""
+    import functools
+    from types import SimpleNamespace
+
+    from brax.training.agents.ppo import networks
+    from brax.training.agents.ppo import train as brax_train
+
+    class Killed(Exception):
+        pass
+
+    kill_at = [None]
+
+    @functools.wraps(brax_train.train)  # its signature: the config's keys are checked against it
+    def train(progress_fn, policy_params_fn, restore_params, num_timesteps, num_evals, **_):
+        params = restore_params or ({}, {"w": np.zeros(2)}, {})
+        progress_fn(0, {"eval/episode_standing_s": 0.1})  # Brax's first evaluation (num_evals >= 2)
+        per = num_timesteps // (num_evals - 1)
+        for i in range(1, num_evals):
+            policy_params_fn(i * per, None, params)
+            if i * per == kill_at[0]:
+                raise Killed
+            progress_fn(i * per, {"eval/episode_standing_s": 0.1})
+        return None, params, {}
+
+    monkeypatch.setattr(ppo, "_brax", lambda: (SimpleNamespace(train=train), networks))
+    out, steps = tmp_path / "ppo", lambda: [int(r["env_steps"]) for r in csv.DictReader((out / "progress.csv").open())]
+    args = ["--out", str(out), "--set", "ppo.num_evals=3"]
+    kill_at[0] = 320
+    with pytest.raises(Killed):
+        ppo.main(args + ["--set", "ppo.num_timesteps=320"])
+    assert steps() == [0, 160] and ppo.load_policy(out) is not None  # 320's parameters, no row
+    kill_at[0] = None
+    assert ppo.main(args + ["--set", "ppo.num_timesteps=640", "--resume"]) == 0
+    assert steps() == [0, 160, 320, 480, 640]  # 320's row from the resumed call's first evaluation
+    assert ppo.main(args + ["--set", "ppo.num_timesteps=800", "--resume"]) == 0
+    assert steps() == [0, 160, 320, 480, 640, 720, 800]  # 640's row not repeated
+
+
 def test_ppo_config_errors_name_the_key(tmp_path):
     with pytest.raises(SystemExit, match=r"config section 'ppo': unknown key\(s\) \['num_env'\]; allowed: .*num_envs"):
         ppo.load_config("default", ["ppo.num_env=4"])

@@ -14,10 +14,12 @@ policy the paper's modular actor (:mod:`mjx_posture.learn.ppo_actor`,
 Outputs in ``--out``: ``ppo.json`` (the resolved config and seed), ``progress.csv``
 (Brax's evaluation at each of ``num_evals`` points: return, standing seconds, falls and
 broken episodes per episode) and ``ppo_params.pkl`` (normaliser, policy and value
-parameters, rewritten atomically at each evaluation). ``--resume`` restarts from the
-saved parameters for the steps that remain (Brax restores parameters, not its optimiser
-state). ``python -m mjx_posture.evaluate --run OUT`` runs the paper's protocols on the
-deterministic policy.
+parameters, rewritten atomically at each evaluation point, before Brax evaluates them).
+``--resume`` restarts from the saved parameters for the steps that remain (Brax restores
+parameters, not its optimiser state). A run killed while Brax evaluated has saved
+parameters without their row; with ``num_evals`` >= 2 the resumed call's first
+evaluation, of those parameters, fills it in. ``python -m mjx_posture.evaluate --run OUT``
+runs the paper's protocols on the deterministic policy.
 """
 
 from __future__ import annotations
@@ -281,13 +283,15 @@ def main(argv=None):
                 raise SystemExit(f"config section 'actor': {e}") from None
         meta["actor_network"] = to_dict(actor[0])
     (out / "ppo.json").write_text(json.dumps(meta, indent=1))
-    log = CsvLog(out / "progress.csv", CSV_FIELDS).start(resume=args.resume)
+    log = CsvLog(out / "progress.csv", CSV_FIELDS).start(
+        resume=args.resume, keep=lambda r: int(r["env_steps"]) <= done_steps)
+    logged = {int(r["env_steps"]) for r in log.rows()}
     t0 = time.perf_counter()
 
     def progress(step, metrics):
         last[0] = max(last[0], int(step))
-        if int(step) == 0 and base[0] > 0:
-            return  # the policy of the row already logged at base (a resume, or the warm-up's end)
+        if int(step) == 0 and base[0] in logged:
+            return  # the policy of a row already logged (a resume, or the warm-up's end)
         row = dict(env_steps=base[0] + int(step), wall_s=round(time.perf_counter() - t0, 2),
                    episode_reward=float(metrics.get("eval/episode_reward", float("nan"))),
                    episode_standing_s=float(metrics.get("eval/episode_standing_s", float("nan"))),
@@ -296,6 +300,7 @@ def main(argv=None):
                    episode_length=float(metrics.get("eval/avg_episode_length", float("nan"))),
                    sps=float(metrics.get("training/sps", float("nan"))))
         log.append([row])
+        logged.add(row["env_steps"])
         print(f"ppo: {row['env_steps']} env steps, standing {row['episode_standing_s']:.2f} s/episode, "
               f"broken {row['episode_broken']:.3f}/episode, {row['wall_s']:.0f} s", file=sys.stderr, flush=True)
         if row["episode_broken"] > 0:
