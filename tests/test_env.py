@@ -335,3 +335,19 @@ def test_kinematic_estimator_option_refits_the_noisy_pose(env):
     np.testing.assert_array_equal(np.asarray(fitted[POSE_SIZE:]), np.asarray(noisy[POSE_SIZE:]))
     err = lambda o: float(jnp.sqrt(jnp.mean((o[:POSE_SIZE] - clean[:POSE_SIZE]) ** 2)))  # noqa: E731
     assert err(fitted) < 0.8 * err(noisy)
+
+
+def test_the_clip_bias_of_actuation_noise_is_its_expectation():
+    """benchmarks/ppo_clip_bias.py's E[clip(u + s N, 0, 1)] (RESULTS.md, PPO seed 1):
+    the env's clip raises a low excitation by s / sqrt(2 pi) at 0 and lowers a high one."""
+    import sys
+    from pathlib import Path
+
+    sys.path.insert(0, str(Path(__file__).parent.parent / "benchmarks"))
+    from ppo_clip_bias import clipped_mean
+
+    u, s = jnp.linspace(0.0, 1.0, 11), 0.04
+    draws = jnp.clip(u + s * jax.random.normal(jax.random.PRNGKey(0), (400_000, 11)), 0.0, 1.0)
+    np.testing.assert_allclose(np.asarray(clipped_mean(u, s)), np.asarray(draws.mean(0)), atol=3e-4)
+    np.testing.assert_allclose(float(clipped_mean(0.0, s)), s / np.sqrt(2 * np.pi), rtol=1e-5)
+    np.testing.assert_allclose(float(clipped_mean(0.5, s)), 0.5, atol=1e-7)

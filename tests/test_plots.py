@@ -42,6 +42,10 @@ def test_learning_curves_are_drawn_from_the_learners_csv_files(tmp_path):
                 episode_fell=1.0, episode_broken=0.0, episode_length=100, sps=1.0) for s in (0, 10)]
     p_csv = _write(tmp_path / "progress.csv", PPO_FIELDS, ppo)
     assert plots.ppo_curve(p_csv, tmp_path / "ppo.png").read_bytes()[:4] == PNG
+    (tmp_path / "s1").mkdir()  # one line per training seed, the seed from ppo.json
+    (tmp_path / "s1" / "ppo.json").write_text('{"seed": 1}')
+    p1 = _write(tmp_path / "s1" / "progress.csv", PPO_FIELDS, ppo)
+    assert plots.ppo_curve([p_csv, p1], tmp_path / "ppo2.png").read_bytes()[:4] == PNG
     apg_rows = [dict(iteration=i, seed=s, env_steps=64 * i, episodes=i % 3,
                      standing_time_mean=0.0 if i % 3 == 0 else 1.0 + 0.01 * i) for i in range(1, 41) for s in (0, 1)]
     a_csv = _write(tmp_path / "apg.csv", list(apg_rows[0]), apg_rows)

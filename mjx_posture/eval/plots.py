@@ -14,6 +14,7 @@
 from __future__ import annotations
 
 import csv
+import json
 from pathlib import Path
 
 import numpy as np
@@ -218,16 +219,23 @@ def training_curve(csv_path: Path, out: Path, title: str = "") -> Path:
                        title or f"DDPG: {len(by_seed)} seed(s)")
 
 
-def ppo_curve(csv_path: Path, out: Path, title: str = "") -> Path:
+def ppo_curve(csv_path, out: Path, title: str = "") -> Path:
     """Standing seconds per evaluation episode of Brax's periodic evaluations against env
-    steps (``progress.csv`` of :mod:`mjx_posture.learn.ppo`)."""
+    steps (``progress.csv`` of :mod:`mjx_posture.learn.ppo`). ``csv_path`` may be a list,
+    one run per training seed: one line each, labelled by the seed in the run's
+    ``ppo.json``."""
     plt = _plt()
-    rows = list(csv.DictReader(Path(csv_path).open()))
-    x = np.array([int(r["env_steps"]) for r in rows])
+    paths = [Path(csv_path)] if isinstance(csv_path, (str, Path)) else [Path(p) for p in csv_path]
     fig, ax = plt.subplots(figsize=(7, 3.6))
-    ax.plot(x, [float(r["episode_standing_s"]) for r in rows], "o-", color="tab:purple", lw=1)
+    for i, path in enumerate(paths):
+        rows = list(csv.DictReader(path.open()))
+        meta = path.with_name("ppo.json")
+        seed = json.loads(meta.read_text()).get("seed") if meta.is_file() else None
+        ax.plot([int(r["env_steps"]) for r in rows], [float(r["episode_standing_s"]) for r in rows],
+                "o-", color="tab:purple" if len(paths) == 1 else f"C{i % 10}", lw=1,
+                label=path.parent.name if seed is None else f"seed {seed}")
     return _save_curve(plt, fig, ax, out, "env steps", "standing (s), evaluation episodes",
-                       title or "Brax PPO", legend=False)
+                       title or "Brax PPO", legend=len(paths) > 1)
 
 
 def apg_curve(csv_path: Path, out: Path, title: str = "", every: int = 10) -> Path:
