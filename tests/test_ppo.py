@@ -93,6 +93,37 @@ def test_a_run_killed_while_brax_evaluated_gets_its_row_on_resume(tmp_path, monk
     assert steps() == [0, 160, 320, 480, 640, 720, 800]  # 640's row not repeated
 
 
+def test_replicated_state_is_sharded_as_brax_pmap_returns_it():
+    """The device_put_replicated that ppo provides where JAX removed it shards over a mesh
+    named as Brax's pmap axis, so a pmapped function's output has its input's sharding
+    and its second call reuses the first compilation (else every PPO run compiled its
+    training epoch twice and its evaluation four times)."""
+    from brax.training.agents.ppo import train as brax_train
+
+    assert ppo.PMAP_AXIS == brax_train._PMAP_AXIS_NAME
+    if hasattr(jax, "device_put_replicated"):
+        pytest.skip("this JAX still has device_put_replicated")
+    from jax import monitoring
+
+    compiles = []
+
+    def count(name, *_, **__):
+        if name == "/jax/core/compile/backend_compile_duration":
+            compiles.append(name)
+
+    with ppo._brax_on_new_jax():
+        x = jax.device_put_replicated({"w": jnp.arange(3.0)}, jax.local_devices()[:1])
+    f = jax.pmap(lambda t: {"w": t["w"] * 1.5 + 0.25}, axis_name=ppo.PMAP_AXIS)  # compiled here only
+    monitoring.register_event_duration_secs_listener(count)
+    try:
+        y = f(x)
+        first = len(compiles)
+        f(y)
+    finally:
+        monitoring.unregister_event_duration_listener(count)
+    assert y["w"].sharding == x["w"].sharding and first >= 1 and len(compiles) == first
+
+
 def test_ppo_config_errors_name_the_key(tmp_path):
     with pytest.raises(SystemExit, match=r"config section 'ppo': unknown key\(s\) \['num_env'\]; allowed: .*num_envs"):
         ppo.load_config("default", ["ppo.num_env=4"])

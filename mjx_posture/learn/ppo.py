@@ -42,6 +42,7 @@ SECTIONS = ("env", "network", "ppo", "actor")
 CSV_FIELDS = ("env_steps", "wall_s", "episode_reward", "episode_standing_s", "episode_fell",
               "episode_broken", "episode_length", "sps")
 PARAMS = "ppo_params.pkl"
+PMAP_AXIS = "i"  # brax.training.agents.ppo.train._PMAP_AXIS_NAME (private; checked in the tests)
 
 
 @contextlib.contextmanager
@@ -49,7 +50,13 @@ def _brax_on_new_jax():
     """Brax 0.14 calls ``jax.device_put_replicated``, which JAX 0.10 removed
     (google/brax#671, open). While Brax trains, provide JAX's documented drop-in
     replacement (a leading device axis, sharded over a mesh of the devices); nothing is
-    changed where JAX still has the function."""
+    changed where JAX still has the function.
+
+    The mesh axis is named as Brax's ``pmap`` axis: a ``pmap``'s outputs are sharded over
+    a mesh named after its ``axis_name``, so the training state Brax puts on the devices
+    is sharded as the training epoch returns it, and the epoch's second call finds its
+    first compilation. Under another name the epoch compiled twice and Brax's evaluation
+    four times (a CPU run of 4 epochs: 75 s against 40 s)."""
     import jax
 
     try:
@@ -64,7 +71,7 @@ def _brax_on_new_jax():
         import numpy as np
         from jax.sharding import Mesh, NamedSharding, PartitionSpec
 
-        sharding = NamedSharding(Mesh(np.array(devices), ("x",)), PartitionSpec("x"))
+        sharding = NamedSharding(Mesh(np.array(devices), (PMAP_AXIS,)), PartitionSpec(PMAP_AXIS))
         return jax.tree_util.tree_map(
             lambda y: jax.device_put(jnp.stack([y] * len(devices)), sharding), x)
 
