@@ -126,6 +126,7 @@ class PostureEnv:
         self.dt = config.control_dt
         # ``auto`` settles here, once per env, on the backend the env is built under.
         self.rigid_body = physics.resolve_rigid_body(config.rigid_body)
+        self._tree = physics.tree_of(self.info, self.rigid_body)  # the observation's kinematics
         self.body_weight = self.info.total_mass * GRAVITY
         self._template = self._make_template()
         self._estimate = estimation.make(config.obs_estimator, self)
@@ -259,8 +260,7 @@ class PostureEnv:
         grf0 = jnp.zeros((2, 3), jnp.float32)
         d, ms, grf = jax.lax.fori_loop(0, self.config.substeps, body,
                                        (state.data, state.muscle, grf0))
-        d_kin = (kin.kinematics(m, d, self.info.tree) if self.rigid_body == "tree"
-                 else mjx.kinematics(m, d))
+        d_kin = kin.kinematics(m, d, self._tree)
         clean = self.observe(d_kin, d.qacc, ms.activation)
         obs = self.perceive(clean, sc.obs_sigma, k_obs)
         height = d.qpos[self.info.pelvis_ty_qpos]

@@ -168,8 +168,11 @@ def tree_of(m: mujoco.MjModel) -> Tree:
         ten_wrapadr=m.tendon_adr.copy(), ten_wrapnum=m.tendon_num.copy())
 
 
-def kinematics(m: mjx.Model, d: mjx.Data, tree: Tree) -> mjx.Data:
-    """``mjx.kinematics`` for a :class:`Tree`: body, joint, geom and site frames."""
+def kinematics(m: mjx.Model, d: mjx.Data, tree: Tree | None) -> mjx.Data:
+    """``mjx.kinematics`` for a :class:`Tree`: body, joint, geom and site frames.
+    ``tree=None`` is ``mjx.kinematics`` itself (the env's ``rigid_body: mjx``)."""
+    if tree is None:
+        return mjx.kinematics(m, d)
     dq = (d.qpos - m.qpos0)[tree.jnt_qpos]  # each joint's angle or displacement
     half = 0.5 * dq
     local = jnp.concatenate([jnp.cos(half)[:, None], m.jnt_axis * jnp.sin(half)[:, None]], -1)

@@ -126,7 +126,7 @@ def physics_step(m: mjx.Model, info: ModelInfo, p: mus.MuscleParams,
     (2, 3) ground reaction force on the right and left foot (N, world frame).
     """
     dt = m.opt.timestep
-    tree = info.tree if resolve_rigid_body(rigid_body) == "tree" else None
+    tree = tree_of(info, rigid_body)
     if spheres is None:
         d = mjx.fwd_position(m, d)
         d = mjx.fwd_velocity(m, d)
@@ -281,6 +281,12 @@ def resolve_rigid_body(rigid_body: RigidBody, platform: str | None = None) -> Li
     if rigid_body != "auto":
         return rigid_body
     return "mjx" if (platform or jax.default_backend()) == "gpu" else "tree"
+
+def tree_of(info, rigid_body: RigidBody):
+    """The joint tree the kinematics and dynamics run on: ``info.tree`` for the ``tree``
+    pipeline, None (MJX's generic functions) for ``mjx``; ``auto`` resolved first."""
+    return info.tree if resolve_rigid_body(rigid_body) == "tree" else None
+
 
 # The solves by name, for benchmarks that force one (``--solver``); "auto" is spd_solve.
 SPD_SOLVES = dict(auto=spd_solve, unrolled=unrolled_spd_solve, lapack=library_spd_solve)
