@@ -393,3 +393,38 @@ def test_shipping_an_agent_keeps_its_parameters_exactly(smoke_run, tmp_path, cap
         pretrained.export(f"{run}:best_median10", "x", seed_index=3, directory=tmp_path)
     assert pretrained.main(["--list"]) == 0
     assert "clone_es: runs/bc2:imitation" in capsys.readouterr().out
+
+
+def test_pool_summarises_separate_runs_as_training_seeds(tmp_path):
+    """evaluate --pool: PPO's two training seeds, each its own run and evaluation (the
+    records in docs/results), become one run's seeds; mismatched tests are refused."""
+    from pathlib import Path
+
+    from mjx_posture.eval import evaluate
+
+    docs = Path(__file__).parent.parent / "docs" / "results"
+    paths = [docs / "ppo_actor_h200" / "eval_drop60" / "results.json",
+             docs / "ppo_actor_s1_h200" / "eval_drop60" / "results.json"]
+    out = tmp_path / "pooled"
+    assert evaluate.main(["--pool", *map(str, paths), "--name", "ppo", "--out", str(out)]) == 0
+    res = json.loads((out / "results.json").read_text())
+    assert sorted(res) == ["ppo#0", "ppo#1"]
+    assert res["ppo#1"]["meta"]["source_run"] == "runs/ppo_actor_s1"
+    (g,) = json.loads((out / "over_seeds.json").read_text())
+    p = g["protocols"]["drop"]
+    seed_means = [json.loads(q.read_text())[k]["protocols"]["drop"]["mean"]
+                  for q, k in zip(paths, ("ppo_actor", "ppo_actor_s1"))]
+    assert p["seeds"] == 2 and p["tests"] == 1000 and p["broken"] == 0
+    np.testing.assert_allclose(p["seed_means"], seed_means)
+    np.testing.assert_allclose(p["mean"], np.mean(seed_means))
+    assert "| ppo | ppo_params | - | drop | 2 |" in (out / "results.md").read_text()
+    # The same seed twice, or other tests, are errors that say so.
+    with pytest.raises(SystemExit, match=r"training seeds \[1, 1\] repeat"):
+        evaluate.main(["--pool", str(paths[1]), str(paths[1]), "--out", str(tmp_path / "x")])
+    other = json.loads(paths[1].read_text())
+    other["ppo_actor_s1"]["protocols"]["drop"]["conditions"]["drop 0-1 cm"]["n"] = 49
+    (tmp_path / "other.json").write_text(json.dumps(other))
+    with pytest.raises(SystemExit, match="ran different tests"):
+        evaluate.main(["--pool", str(paths[0]), str(tmp_path / "other.json"), "--out", str(tmp_path / "y")])
+    with pytest.raises(SystemExit, match="two or more evaluated agents"):
+        evaluate.main(["--pool", str(paths[0]), "--out", str(tmp_path / "z")])

@@ -4,11 +4,15 @@
         [--protocol all|drop|noise|incline|oblique] [--horizon 600] --out DIR
     python -m mjx_posture.evaluate --compare runs/A runs/B[:CHECKPOINT] ... --out DIR
     python -m mjx_posture.evaluate --pretrained [NAME] ... --out DIR
+    python -m mjx_posture.evaluate --pool A/results.json B/results.json [--name NAME] --out DIR
 
 A run is a training run (``mjx_posture.train``), an ES run (``mjx_posture.learn.es``: its
 ``controller.npz``) or a Brax PPO run (``mjx_posture.learn.ppo``: its deterministic policy);
 ``--checkpoint`` applies to training runs only. ``--pretrained`` evaluates an agent shipped
 inside the package (:mod:`mjx_posture.eval.pretrained`), with no run or training needed.
+``--pool`` runs nothing: it takes earlier evaluations of one recipe's training seeds, each
+its own run (Brax's PPO trains one seed per program), on the same tests, and summarises
+them over seeds like one multi-seed run (:mod:`mjx_posture.eval.pool`).
 
 Standing duration: seconds until the episode first ends by a fall (pelvis below 0.6 m,
 or rolled beyond the env's ``termination_roll_deg``; exact to the 0.01 s control step),
@@ -75,6 +79,10 @@ def parse_args(argv=None):
     g.add_argument("--pretrained", nargs="?", const="clone_es", metavar="NAME",
                    help="an agent shipped in the package (default clone_es; python -m "
                         "mjx_posture.eval.pretrained --list)")
+    g.add_argument("--pool", nargs="+", type=Path, metavar="RESULTS_JSON",
+                   help="pool earlier evaluations of one recipe's training seeds, on the same "
+                        "tests, into one run's over-seeds summary (nothing is run)")
+    ap.add_argument("--name", default="pooled", help="with --pool: the pooled run's name")
     ap.add_argument("--checkpoint", default="best_median10", help="checkpoint name (default best_median10)")
     ap.add_argument("--protocol", default="all", help=f"all or one of: {', '.join(PROTOCOLS)} (comma-separated ok)")
     ap.add_argument("--horizon", type=float, default=600.0, help="seconds per test (default 600)")
@@ -284,8 +292,38 @@ def agents_from(runs, default_checkpoint: str):
     return agents
 
 
+def pool_main(args) -> int:
+    """``--pool``: earlier results.json files as the training seeds of one run."""
+    from mjx_posture.eval.pool import pool
+
+    try:
+        results = pool([json.loads(Path(p).read_text()) for p in args.pool], args.name)
+    except (OSError, ValueError, KeyError) as e:
+        raise SystemExit(f"--pool: {e}") from None
+    args.out.mkdir(parents=True, exist_ok=True)
+    horizon = next(iter(results.values()))["meta"]["horizon"]
+    (args.out / "results.json").write_text(json.dumps(results, indent=1))
+    (args.out / "results.md").write_text(markdown(results, horizon))
+    (args.out / "over_seeds.json").write_text(json.dumps(over_seeds(results), indent=1))
+    print((args.out / "results.md").read_text())
+    return _warn_broken(results, args.strict)
+
+
+def _warn_broken(results: dict, strict: bool) -> int:
+    nf, im = broken_counts(results)
+    if nf or im:
+        print(f"WARNING: {nf} test(s) ended in a non-finite state and {im} in a physically "
+              "implausible one; they are not standing time (see 'broken' in results.md)",
+              file=sys.stderr)
+        if strict:
+            return 3
+    return 0
+
+
 def main(argv=None):
     args = parse_args(argv)
+    if args.pool:
+        return pool_main(args)
     from mjx_posture.devices import setup_host_devices
 
     setup_host_devices(args.devices)  # --devices N on a CPU: N host devices, before JAX starts
@@ -332,14 +370,7 @@ def main(argv=None):
 
         plots.all_figures(results, episodes, args.out)
     print((args.out / "results.md").read_text())
-    nf, im = broken_counts(results)
-    if nf or im:
-        print(f"WARNING: {nf} test(s) ended in a non-finite state and {im} in a physically "
-              "implausible one; they are not standing time (see 'broken' in results.md)",
-              file=sys.stderr)
-        if args.strict:
-            return 3
-    return 0
+    return _warn_broken(results, args.strict)
 
 
 if __name__ == "__main__":
