@@ -7,14 +7,16 @@
 # (the paper's actor from the clone, mjx_posture.learn.ppo_actor). EVAL_NOISE=1 adds the
 # noise protocol (horizon 20 s, 2 per condition; ~45 s on an H200), as run for seed 0:
 #   EVAL_NOISE=1 PPO_TIMEOUT=420 bash benchmarks/gpu_ppo.sh runs/ppo_actor_s1 --config actor_from_clone --seed 1
-# A run stopped by PPO_TIMEOUT (or an error) is not evaluated; the same command resumes it.
+# The same command resumes a stopped run. NO_EVAL_IF_STOPPED=1 skips the evaluation of a run
+# that PPO_TIMEOUT (or an error) stopped, for runs that take several calls; without it a
+# stopped run is evaluated as it stands (seed 0's recorded command: its 420-s limit ended it).
 RUN=${1:-runs/ppo_gpu}; shift
 . benchmarks/gpu_setup.sh || exit
 RESUME=""; [ -f "$RUN/ppo_params.pkl" ] && RESUME=--resume
 ${PPO_TIMEOUT:+timeout $PPO_TIMEOUT} python3 -m mjx_posture.ppo --out "$RUN" $RESUME "$@" 2>&1 | grep -v -i warp \
   | tee $OUT/ppo.log | grep -E "^ppo:|Error|error" | tail -30
 rc=${PIPESTATUS[0]}
-if [ "$rc" != 0 ]; then  # stopped (PPO_TIMEOUT: 124) before its budget: evaluating it would spend the call on a run not done
+if [ "$rc" != 0 ] && [ -n "$NO_EVAL_IF_STOPPED" ]; then  # a run the next call resumes: no call spent evaluating it
   echo "ppo stopped with exit status $rc: no evaluation; the same command resumes from $RUN/ppo_params.pkl"
   tar czf $OUT/$(basename $RUN).tgz "$RUN"; exit $rc
 fi
