@@ -290,6 +290,7 @@ def main(argv=None):
                 raise SystemExit(f"config section 'actor': {e}") from None
         meta["actor_network"] = to_dict(actor[0])
     (out / "ppo.json").write_text(json.dumps(meta, indent=1))
+    # A resume keeps the rows up to the saved parameters: later ones would be written again.
     log = CsvLog(out / "progress.csv", CSV_FIELDS).start(
         resume=args.resume, keep=lambda r: int(r["env_steps"]) <= done_steps)
     logged = {int(r["env_steps"]) for r in log.rows()}
