@@ -18,7 +18,8 @@ class CsvLog:
     def start(self, resume: bool = False, keep: Callable[[dict], bool] | None = None) -> "CsvLog":
         """A new run: the header alone. A resumed one: the rows already written for
         which ``keep(row)`` holds (all, without ``keep``); rows written after the
-        checkpoint a killed run resumes from are dropped, so none appears twice."""
+        checkpoint a killed run resumes from are dropped, so none appears twice. The rows
+        kept are ``self.kept`` (as strings, ``csv.DictReader``'s)."""
         rows = []
         if resume and self.path.is_file():
             with self.path.open(newline="") as f:
@@ -29,12 +30,8 @@ class CsvLog:
             w.writeheader()
             w.writerows(rows)
         os.replace(tmp, self.path)
+        self.kept = rows
         return self
-
-    def rows(self) -> list[dict]:
-        """The rows written so far, as strings (``csv.DictReader``'s)."""
-        with self.path.open(newline="") as f:
-            return list(csv.DictReader(f))
 
     def append(self, rows: Iterable[dict]) -> None:
         with self.path.open("a", newline="") as f:

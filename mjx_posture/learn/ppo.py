@@ -293,7 +293,7 @@ def main(argv=None):
     # A resume keeps the rows up to the saved parameters: later ones would be written again.
     log = CsvLog(out / "progress.csv", CSV_FIELDS).start(
         resume=args.resume, keep=lambda r: int(r["env_steps"]) <= done_steps)
-    logged = {int(r["env_steps"]) for r in log.rows()}
+    logged = {int(r["env_steps"]) for r in log.kept}
     t0 = time.perf_counter()
 
     def progress(step, metrics):
