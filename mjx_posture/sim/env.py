@@ -126,7 +126,7 @@ class PostureEnv:
         self.dt = config.control_dt
         # ``auto`` settles here, once per env, on the backend the env is built under.
         self.rigid_body = physics.resolve_rigid_body(config.rigid_body)
-        self._tree = physics.tree_of(self.info, self.rigid_body)  # the observation's kinematics
+        self._tree = physics.pipeline_tree(self.info, self.rigid_body)  # the observation's kinematics
         self.body_weight = self.info.total_mass * GRAVITY
         self._template = self._make_template()
         self._estimate = estimation.make(config.obs_estimator, self)

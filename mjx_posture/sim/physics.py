@@ -126,7 +126,7 @@ def physics_step(m: mjx.Model, info: ModelInfo, p: mus.MuscleParams,
     (2, 3) ground reaction force on the right and left foot (N, world frame).
     """
     dt = m.opt.timestep
-    tree = tree_of(info, rigid_body)
+    tree = pipeline_tree(info, rigid_body)
     if spheres is None:
         d = mjx.fwd_position(m, d)
         d = mjx.fwd_velocity(m, d)
@@ -282,7 +282,8 @@ def resolve_rigid_body(rigid_body: RigidBody, platform: str | None = None) -> Li
         return rigid_body
     return "mjx" if (platform or jax.default_backend()) == "gpu" else "tree"
 
-def tree_of(info, rigid_body: RigidBody):
+
+def pipeline_tree(info, rigid_body: RigidBody):
     """The joint tree the kinematics and dynamics run on: ``info.tree`` for the ``tree``
     pipeline, None (MJX's generic functions) for ``mjx``; ``auto`` resolved first."""
     return info.tree if resolve_rigid_body(rigid_body) == "tree" else None
