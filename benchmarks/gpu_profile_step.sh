@@ -4,7 +4,6 @@
 # (unrolled Cholesky solve; XLA command buffers for while loops), same card, same call.
 # Repo root, cp312 wheels in .whl/, OUT set.
 . benchmarks/gpu_setup.sh || exit
-cat $OUT/gpu.txt
 P="python3 benchmarks/profile_step.py --steps 50 --repeats 2"
 $P --batch 1024 4096 16384 --trace --out $OUT/profile_lapack.json 2>&1 | grep -v warp | grep -v '"top"' | tail -40
 $P --batch 4096 16384 --solver unrolled --trace --out $OUT/profile_unrolled.json 2>&1 | grep -v warp | tail -30

@@ -3,5 +3,4 @@
 # EnvConfig (10 Newton / 10 line-search iterations), >= 1e7 env steps per regime
 # (32768 envs x 77 steps x 4 chunks). Repo root, wheels in .whl/, OUT set.
 . benchmarks/gpu_setup.sh || exit
-cat $OUT/gpu.txt
-PYTHONPATH=/tmp/site:$PWD python3 benchmarks/stress.py --models ${MODELS:-mujoco,rigid_mujoco} --envs 32768 --chunk 77 --env-steps 1e7 --max-seconds 60 --out $OUT/stress_mujoco.json --markdown $OUT/stress_mujoco.md 2>&1 | grep -v warp | tail -14
+python3 benchmarks/stress.py --models ${MODELS:-mujoco,rigid_mujoco} --envs 32768 --chunk 77 --env-steps 1e7 --max-seconds 60 --out $OUT/stress_mujoco.json --markdown $OUT/stress_mujoco.md 2>&1 | grep -v warp | tail -14
