@@ -428,3 +428,7 @@ def test_pool_summarises_separate_runs_as_training_seeds(tmp_path):
         evaluate.main(["--pool", str(paths[0]), str(tmp_path / "other.json"), "--out", str(tmp_path / "y")])
     with pytest.raises(SystemExit, match="two or more evaluated agents"):
         evaluate.main(["--pool", str(paths[0]), "--out", str(tmp_path / "z")])
+    # --name names a pooled result only; elsewhere it would be silently ignored.
+    with pytest.raises(SystemExit):
+        evaluate.parse_args(["--run", "runs/x", "--name", "ppo", "--out", str(tmp_path / "w")])
+    assert evaluate.parse_args(["--pool", str(paths[0]), "--out", "o"]).name is None

@@ -82,7 +82,7 @@ def parse_args(argv=None):
     g.add_argument("--pool", nargs="+", type=Path, metavar="RESULTS_JSON",
                    help="pool earlier evaluations of one recipe's training seeds, on the same "
                         "tests, into one run's over-seeds summary (nothing is run)")
-    ap.add_argument("--name", default="pooled", help="with --pool: the pooled run's name")
+    ap.add_argument("--name", default=None, help="with --pool only: the pooled run's name (default pooled)")
     ap.add_argument("--checkpoint", default="best_median10", help="checkpoint name (default best_median10)")
     ap.add_argument("--protocol", default="all", help=f"all or one of: {', '.join(PROTOCOLS)} (comma-separated ok)")
     ap.add_argument("--horizon", type=float, default=600.0, help="seconds per test (default 600)")
@@ -101,7 +101,11 @@ def parse_args(argv=None):
     ap.add_argument("--no-figures", action="store_true")
     ap.add_argument("--strict", action="store_true",
                     help="exit with status 3 if any test ended in a non-finite or implausible state")
-    return ap.parse_args(argv)
+    args = ap.parse_args(argv)
+    if args.name is not None and not args.pool:
+        ap.error("--name names a --pool result; a --run, --compare or --pretrained agent is "
+                 "named after its run directory or checkpoint")
+    return args
 
 
 def protocols_from(arg: str):
@@ -297,7 +301,7 @@ def pool_main(args) -> int:
     from mjx_posture.eval.pool import pool
 
     try:
-        results = pool([json.loads(Path(p).read_text()) for p in args.pool], args.name)
+        results = pool([json.loads(Path(p).read_text()) for p in args.pool], args.name or "pooled")
     except (OSError, ValueError, KeyError) as e:
         raise SystemExit(f"--pool: {e}") from None
     args.out.mkdir(parents=True, exist_ok=True)
