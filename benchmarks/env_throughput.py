@@ -12,6 +12,12 @@ Examples:
   python benchmarks/env_throughput.py --backend mjx --batch 1 16 256 1024 --out mjx.json
   python benchmarks/env_throughput.py --backend native --batch 1 16 256 1024
   python benchmarks/env_throughput.py --backend mjx --batch 32 256 --obs-estimator kinematic
+  python benchmarks/env_throughput.py --backend mjx --batch 4096 --physics-precision default
+
+``--physics-precision default`` measures what the env's float32 pin costs (issue 9): it
+builds the env without the pin, so its products run at JAX's default precision (TF32 on
+a recent GPU; on a CPU the same float32). Only for this measurement: that is not the
+physics anything trains or is evaluated on.
 """
 
 from __future__ import annotations
@@ -48,14 +54,21 @@ def machine_info() -> dict:
 
 def bench_mjx(batch: int, steps: int, repeats: int, substeps: int, tendon: str,
               contact: str, devices: int = 1, obs_estimator: str = "none",
-              rigid_body: str = "auto") -> dict:
+              rigid_body: str = "auto", physics_precision: str = "highest") -> dict:
     import jax
     import jax.numpy as jnp
 
     from mjx_posture import make_env, rollout
+    from mjx_posture.sim import env as envmod
 
-    env = make_env(auto_reset=True, substeps=substeps, tendon=tendon, contact=contact,
-                   obs_estimator=obs_estimator, rigid_body=rigid_body)
+    pin = envmod._exact
+    if physics_precision == "default":  # the env unpinned: the caller's (JAX's) default
+        envmod._exact = lambda fn: fn
+    try:
+        env = make_env(auto_reset=True, substeps=substeps, tendon=tendon, contact=contact,
+                       obs_estimator=obs_estimator, rigid_body=rigid_body)
+    finally:
+        envmod._exact = pin
     from jax.sharding import NamedSharding, PartitionSpec as P
 
     from mjx_posture import devices as dv
@@ -87,7 +100,7 @@ def bench_mjx(batch: int, steps: int, repeats: int, substeps: int, tendon: str,
     t = statistics.median(times)
     return dict(backend="mjx", batch=batch, steps=steps, substeps=substeps, tendon=tendon,
                 contact=contact, obs_estimator=obs_estimator, rigid_body=env.rigid_body,
-                devices=devices, compile_s=compile_s, seconds=t,
+                devices=devices, physics_precision=physics_precision, compile_s=compile_s, seconds=t,
                 steps_per_s=batch * steps / t, physics_steps_per_s=batch * steps * substeps / t,
                 nonfinite_envs=nonfinite)
 
@@ -156,6 +169,9 @@ def main(argv=None):
                          "auto: mjx on a GPU, tree elsewhere; the JSON names the one that ran)")
     ap.add_argument("--obs-estimator", choices=ESTIMATORS, default="none",
                     help="mjx: the env's obs_estimator (kinematic: the pose fitted each step)")
+    ap.add_argument("--physics-precision", choices=["highest", "default"], default="highest",
+                    help="mjx: highest, the env's own float32 pin; default: the pin removed, to "
+                         "measure what it costs (module docstring)")
     ap.add_argument("--out", type=Path, help="write results JSON here")
     args = ap.parse_args(argv)
     from mjx_posture.devices import setup_host_devices
@@ -167,7 +183,7 @@ def main(argv=None):
     for b in args.batch:
         if args.backend == "mjx":
             r = bench_mjx(b, args.steps, args.repeats, args.substeps, args.tendon, args.contact,
-                          args.devices, args.obs_estimator, args.rigid_body)
+                          args.devices, args.obs_estimator, args.rigid_body, args.physics_precision)
         else:
             r = bench_native(b, args.steps, args.repeats, args.substeps)
         rows.append(r)
