@@ -61,14 +61,18 @@ def bench_mjx(batch: int, steps: int, repeats: int, substeps: int, tendon: str,
     from mjx_posture import make_env, rollout
     from mjx_posture.sim import env as envmod
 
-    pin = envmod._exact
+    kw = dict(substeps=substeps, tendon=tendon, contact=contact, obs_estimator=obs_estimator,
+              rigid_body=rigid_body)
     if physics_precision == "default":  # the env unpinned: the caller's (JAX's) default
-        envmod._exact = lambda fn: fn
-    try:
-        env = make_env(auto_reset=True, substeps=substeps, tendon=tendon, contact=contact,
-                       obs_estimator=obs_estimator, rigid_body=rigid_body)
-    finally:
-        envmod._exact = pin
+        from mjx_posture import config as cfgmod
+
+        pin, envmod._exact = envmod._exact, lambda fn: fn
+        try:  # a new env, never make_env's shared (pinned) one, nor shared after
+            env = envmod.PostureEnv(cfgmod.replace(envmod.EnvConfig(), **kw), auto_reset=True)
+        finally:
+            envmod._exact = pin
+    else:
+        env = make_env(auto_reset=True, **kw)
     from jax.sharding import NamedSharding, PartitionSpec as P
 
     from mjx_posture import devices as dv
