@@ -1,25 +1,26 @@
 #!/usr/bin/env bash
-# GPU, one card, one call: the throughput targets of issues 9 and 10, most wanted first.
-#  1. the training chunk at batch 4096 (512 envs, 32 updates per iteration): flat updates
-#     at bfloat16 (the fastest variant) and the defaults (per-leaf, float32): issue 10's
-#     >= 1,500 updates/s on one H100;
-#  2. where that variant's update goes: the batch fit and the kernel trace (update_profile.py);
-#  3. the env (its default pipeline, auto) at 1024-32768 envs, then at 4096 and 16384 with
-#     the float32 pin removed (--physics-precision default): issue 9's >= 1M env steps/s at
-#     4096 envs on one H100, and what the pin costs, same code, same card.
-# Each step has its own time limit, so a slow one costs only itself. Repo root, cp312
-# wheels in .whl/, OUT set.
+# GPU, one card, one call: the throughput targets of issues 9 and 10, most wanted first,
+# so that a call cut short (each step's own limit, or the call's) keeps what ran:
+#  1. the training chunk at batch 4096 (512 envs, 32 updates per iteration) with flat
+#     updates at bfloat16, the fastest variant: issue 10's >= 1,500 updates/s on one H100;
+#  2. the env (its default pipeline, auto) at 1024-32768 envs: issue 9's >= 1M env
+#     steps/s at 4096 envs on one H100;
+#  3. the env at 4096 and 16384 with the float32 pin removed (--physics-precision
+#     default): what the pin costs, same code, same card;
+#  4. where the fast variant's update goes: the batch fit and the kernel trace;
+#  5. the training chunk at the defaults (per-leaf updates, float32 networks).
+# Repo root, cp312 wheels in .whl/, OUT set.
 . benchmarks/gpu_setup.sh || exit
 q() { grep -v -i warp | tail -${1:-1}; }
 T="benchmarks/train_throughput.py --config configs/iterative.yaml --chunk-steps 10 --repeats 2 --envs 512"
 T="$T --set ddpg.batch_size=4096 --set ddpg.updates_per_step=32"
 FAST="--set ddpg.flat_updates=true --set network.precision=bfloat16"
+E="benchmarks/env_throughput.py --backend mjx --steps 50 --repeats 2"
 timeout 150 python3 $T $FAST --out $OUT/train_b4096_flat_bf16.json 2>&1 | q
-timeout 150 python3 $T --out $OUT/train_b4096_leaf.json 2>&1 | q
+timeout 150 python3 $E --batch 1024 4096 16384 32768 --out $OUT/env_mjx.json 2>&1 | q 7
+timeout 100 python3 $E --batch 4096 16384 --physics-precision default --out $OUT/env_mjx_unpinned.json 2>&1 | q 4
 timeout 150 python3 benchmarks/update_profile.py $FAST --batch 4096 1024 16384 --updates 50 --repeats 3 \
   --trace --out $OUT/update_profile_flat_bf16.json 2>&1 | grep -v -i warp \
   | grep -E '^\{"(variant|fit)|_per_update|busy_fraction' | head -20
-E="benchmarks/env_throughput.py --backend mjx --steps 50 --repeats 2"
-timeout 150 python3 $E --batch 1024 4096 16384 32768 --out $OUT/env_mjx.json 2>&1 | q 7
-timeout 100 python3 $E --batch 4096 16384 --physics-precision default --out $OUT/env_mjx_unpinned.json 2>&1 | q 4
+timeout 150 python3 $T --out $OUT/train_b4096_leaf.json 2>&1 | q
 ls $OUT
