@@ -10,6 +10,7 @@
 # The same command resumes a stopped run. NO_EVAL_IF_STOPPED=1 skips the evaluation of a run
 # that PPO_TIMEOUT (or an error) stopped, for runs that take several calls; without it a
 # stopped run is evaluated as it stands (seed 0's recorded command: its 420-s limit ended it).
+# EVAL=0 skips the evaluation in any case (device time kept for training; evaluate on a CPU).
 RUN=${1:-runs/ppo_gpu}; shift
 . benchmarks/gpu_setup.sh || exit
 RESUME=""; [ -f "$RUN/ppo_params.pkl" ] && RESUME=--resume
@@ -20,6 +21,7 @@ if [ "$rc" != 0 ] && [ -n "$NO_EVAL_IF_STOPPED" ]; then  # a run the next call r
   echo "ppo stopped with exit status $rc: no evaluation; the same command resumes from $RUN/ppo_params.pkl"
   tar czf $OUT/$(basename $RUN).tgz "$RUN"; exit $rc
 fi
+[ "${EVAL:-1}" = 0 ] && { tar czf $OUT/$(basename $RUN).tgz "$RUN"; exit $rc; }
 python3 -m mjx_posture.evaluate --run "$RUN" --protocol drop --horizon 60 --per-condition 10 \
   --block 512 --no-figures --out "$RUN/eval_drop60" 2>&1 | grep -v -i warp | tail -16
 [ -n "$EVAL_NOISE" ] && python3 -m mjx_posture.evaluate --run "$RUN" --protocol noise --horizon 20 \
