@@ -21,9 +21,10 @@ if [ "$rc" != 0 ] && [ -n "$NO_EVAL_IF_STOPPED" ]; then  # a run the next call r
   echo "ppo stopped with exit status $rc: no evaluation; the same command resumes from $RUN/ppo_params.pkl"
   tar czf $OUT/$(basename $RUN).tgz "$RUN"; exit $rc
 fi
-[ "${EVAL:-1}" = 0 ] && { tar czf $OUT/$(basename $RUN).tgz "$RUN"; exit $rc; }
+tar czf $OUT/$(basename $RUN).tgz "$RUN"  # the trained run comes back if the call ends in its evaluation
+[ "${EVAL:-1}" = 0 ] && exit $rc
 python3 -m mjx_posture.evaluate --run "$RUN" --protocol drop --horizon 60 --per-condition 10 \
   --block 512 --no-figures --out "$RUN/eval_drop60" 2>&1 | grep -v -i warp | tail -16
 [ -n "$EVAL_NOISE" ] && python3 -m mjx_posture.evaluate --run "$RUN" --protocol noise --horizon 20 \
   --per-condition 2 --block 512 --no-figures --out "$RUN/eval_noise20" 2>&1 | grep -v -i warp | tail -20
-tar czf $OUT/$(basename $RUN).tgz "$RUN"
+T=$OUT/$(basename $RUN).tgz; tar czf $T.part "$RUN" && mv $T.part $T  # with its evaluations
