@@ -9,7 +9,8 @@ RUN=${1:-runs/es_gpu}; BUDGET=${2:-420}; shift 2
 RESUME=""; [ -d "$RUN/checkpoints" ] && RESUME=--resume
 python3 -m mjx_posture.es --out "$RUN" --budget-s "$BUDGET" $RESUME "$@" 2>&1 \
   | grep -v -i warp | tee $OUT/$(basename $RUN).log | awk 'NR % 5 == 1' | tail -40
+T=$OUT/$(basename $RUN).tgz; tar czf $T "$RUN"  # the trained run comes back if the call ends in its evaluation
 P=${EVAL_PROTOCOLS:-drop}
 [ "${EVAL:-1}" = 0 ] || python3 -m mjx_posture.evaluate --run "$RUN" --protocol $P --horizon 60 --per-condition ${EVAL_PER:-10} \
   --block 512 --no-figures --out "$RUN/eval_${P//,/_}60" 2>&1 | grep -v -i warp | tail -24
-tar czf $OUT/$(basename $RUN).tgz "$RUN"
+[ "${EVAL:-1}" = 0 ] || { tar czf $T.part "$RUN" && mv $T.part $T; }  # with its evaluation
