@@ -305,12 +305,16 @@ def pool_main(args) -> int:
     except (OSError, ValueError, KeyError) as e:
         raise SystemExit(f"--pool: {e}") from None
     args.out.mkdir(parents=True, exist_ok=True)
-    horizon = next(iter(results.values()))["meta"]["horizon"]
-    (args.out / "results.json").write_text(json.dumps(results, indent=1))
-    (args.out / "results.md").write_text(markdown(results, horizon))
-    (args.out / "over_seeds.json").write_text(json.dumps(over_seeds(results), indent=1))
+    _write_results(args.out, results, next(iter(results.values()))["meta"]["horizon"])
     print((args.out / "results.md").read_text())
     return _warn_broken(results, args.strict)
+
+
+def _write_results(out: Path, results: dict, horizon: float) -> None:
+    """An evaluation's record: results.json, its table (results.md), over_seeds.json."""
+    (out / "results.json").write_text(json.dumps(results, indent=1))
+    (out / "results.md").write_text(markdown(results, horizon))
+    (out / "over_seeds.json").write_text(json.dumps(over_seeds(results), indent=1))
 
 
 def _warn_broken(results: dict, strict: bool) -> int:
@@ -360,9 +364,7 @@ def main(argv=None):
         res, eps = evaluate_run(r, name, protocols, args, label)
         results.update(res)
         episodes.update(eps)
-    (args.out / "results.json").write_text(json.dumps(results, indent=1))
-    (args.out / "results.md").write_text(markdown(results, args.horizon))
-    (args.out / "over_seeds.json").write_text(json.dumps(over_seeds(results), indent=1))
+    _write_results(args.out, results, args.horizon)
     from mjx_posture.eval import export
 
     for label, ep in episodes.items():
