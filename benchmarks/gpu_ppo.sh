@@ -17,14 +17,14 @@ RESUME=""; [ -f "$RUN/ppo_params.pkl" ] && RESUME=--resume
 ${PPO_TIMEOUT:+timeout $PPO_TIMEOUT} python3 -m mjx_posture.ppo --out "$RUN" $RESUME "$@" 2>&1 | grep -v -i warp \
   | tee $OUT/ppo.log | grep -E "^ppo:|Error|error" | tail -30
 rc=${PIPESTATUS[0]}
+T=$OUT/$(basename $RUN).tgz; tar czf $T "$RUN"  # the trained run comes back if the call ends in its evaluation
 if [ "$rc" != 0 ] && [ -n "$NO_EVAL_IF_STOPPED" ]; then  # a run the next call resumes: no call spent evaluating it
   echo "ppo stopped with exit status $rc: no evaluation; the same command resumes from $RUN/ppo_params.pkl"
-  tar czf $OUT/$(basename $RUN).tgz "$RUN"; exit $rc
+  exit $rc
 fi
-tar czf $OUT/$(basename $RUN).tgz "$RUN"  # the trained run comes back if the call ends in its evaluation
 [ "${EVAL:-1}" = 0 ] && exit $rc
 python3 -m mjx_posture.evaluate --run "$RUN" --protocol drop --horizon 60 --per-condition 10 \
   --block 512 --no-figures --out "$RUN/eval_drop60" 2>&1 | grep -v -i warp | tail -16
 [ -n "$EVAL_NOISE" ] && python3 -m mjx_posture.evaluate --run "$RUN" --protocol noise --horizon 20 \
   --per-condition 2 --block 512 --no-figures --out "$RUN/eval_noise20" 2>&1 | grep -v -i warp | tail -20
-T=$OUT/$(basename $RUN).tgz; tar czf $T.part "$RUN" && mv $T.part $T  # with its evaluations
+tar czf $T.part "$RUN" && mv $T.part $T  # with its evaluations
