@@ -45,6 +45,17 @@ GEMM = ("gemm", "cutlass", "cublas", "xmma", "sm90", "sm80", "triton_gemm", "dot
 def make_update(cfg, batch_size: int, updates: int, variant: str, anchored: bool):
     """(compiled fn, ts, batch, compile s): ``fn(ts, batch)`` runs ``updates`` DDPG updates."""
     import jax
+
+    run, ts, batch = build_update(cfg, batch_size, updates, variant, anchored)
+    t0 = time.perf_counter()
+    fn = jax.jit(run).lower(ts, batch).compile()
+    return fn, ts, batch, time.perf_counter() - t0
+
+
+def build_update(cfg, batch_size: int, updates: int, variant: str, anchored: bool):
+    """(run, ts, batch), uncompiled: ``run(ts, batch)`` runs ``updates`` DDPG updates of
+    ``variant`` (also compiled for a GPU target by ``kernel_count.py``)."""
+    import jax
     import jax.numpy as jnp
 
     from mjx_posture import config as C
@@ -72,9 +83,7 @@ def make_update(cfg, batch_size: int, updates: int, variant: str, anchored: bool
         batches = jax.tree_util.tree_map(lambda x: jnp.broadcast_to(x, (updates,) + x.shape), batch)
         return agent.update_many(ts, batches, spec, actives)[0]
 
-    t0 = time.perf_counter()
-    fn = jax.jit(run).lower(ts, batch).compile()
-    return fn, ts, batch, time.perf_counter() - t0
+    return run, ts, batch
 
 
 def loop_body_ops(fn) -> dict:
