@@ -52,7 +52,15 @@ def poses(m, n=4, seed=0):
     return qpos.astype(np.float32), rng.uniform(-2.0, 2.0, (n, m.nv)).astype(np.float32)
 
 
-def test_tree_pipeline_matches_mjx_and_mujoco(model):
+@pytest.mark.parametrize("form", ["einsum", "unrolled"])
+def test_tree_pipeline_matches_mjx_and_mujoco(model, form):
+    """Both forms of the tree's contractions (``kin.contractions``: XLA's dot on a CPU,
+    the elementwise form elsewhere), each forced here on the CPU."""
+    with kin.contractions(form):
+        _check_tree_pipeline(model)
+
+
+def _check_tree_pipeline(model):
     m, mx, tree = model
     qpos, qvel = poses(m)
     # A tilted floor moves through geom_quat, as the env's MuJoCo-contact mode does it.
@@ -111,6 +119,48 @@ def test_tree_pipeline_matches_mjx_and_mujoco(model):
         mujoco.mj_fullM(m, mass, d.qM)
     np.testing.assert_allclose(np.asarray(ours._impl.M)[0], mass, rtol=1e-5, atol=1e-5)
     np.testing.assert_allclose(np.asarray(ours.qfrc_bias)[0], d.qfrc_bias, rtol=1e-5, atol=1e-4)
+
+
+def test_unrolled_contractions_equal_einsum():
+    """Every contraction spec the tree, the contacts and the implicit step use, with
+    constant (numpy) tables and quaternion tensors, batched and under vmap."""
+    rng = np.random.default_rng(0)
+
+    def r(*shape):
+        return jnp.asarray(rng.normal(size=shape), jnp.float32)
+
+    table = (rng.random((14, 14)) > 0.6).astype(np.float32)
+    cases = [("ijk,...j,...k->...i", kin._H, r(5, 4), r(4)),
+             ("rcab,...a,...b->...rc", kin._Q, r(7, 4), r(7, 4)),
+             ("rcab,...a,...b,...c->...r", kin._Q, r(4), r(4), r(3)),
+             ("...ij,...j->...i", r(5, 3, 3), r(3)),
+             ("bc,c->b", table, r(14)), ("bc,ck->bk", table, r(14, 10)),
+             ("bij,bj,bkj->bik", r(14, 3, 3), r(14, 3), r(14, 3, 3)),
+             ("ik,jk->ij", r(14, 6), r(14, 6)), ("pk,vk->pv", r(68, 3), r(14, 3)),
+             ("tp,p->t", np.eye(5, 8, dtype=np.float32), r(8)),
+             ("tp,pv->tv", np.zeros((5, 8), np.float32), r(8, 3)),
+             ("ikv,ik->v", r(6, 3, 14), r(6, 3)), ("i,ikv,ikw->vw", r(6), r(6, 3, 14), r(6, 3, 14)),
+             ("i,iv,iw->vw", r(6), r(6, 14), r(6, 14)), ("tv,t,tw->vw", r(22, 14), r(22), r(22, 14))]
+    for spec, *ops in cases:
+        want = kin.einsum_highest(spec, *(jnp.asarray(o) for o in ops))
+        got = kin.unrolled_contract(spec, *ops)
+        np.testing.assert_allclose(np.asarray(got), np.asarray(want), rtol=1e-5, atol=1e-5,
+                                   err_msg=spec)
+        axes = tuple(None if isinstance(o, np.ndarray) else 0 for o in ops)
+        batched = jax.vmap(lambda *xs: kin.unrolled_contract(spec, *xs), in_axes=axes)(
+            *(o if isinstance(o, np.ndarray) else jnp.stack([o, 2 * o]) for o in ops))
+        assert batched.shape == (2,) + want.shape, spec
+        np.testing.assert_allclose(np.asarray(batched[0]), np.asarray(want), rtol=1e-5,
+                                   atol=1e-5, err_msg=spec)
+
+
+def test_contraction_form_is_checked_and_restored():
+    with pytest.raises(ValueError, match="einsum"):
+        with kin.contractions("dots"):
+            pass
+    with kin.contractions("unrolled"):
+        assert kin._traced_form() == "unrolled"
+    assert kin._traced_form() == "einsum"  # auto, on this CPU
 
 
 def test_contact_jacobians_are_the_tree_ones(model):

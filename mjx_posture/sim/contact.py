@@ -100,31 +100,32 @@ def sphere_forces_and_slopes(m: mjx.Model, d: mjx.Data, sp: Spheres, normal,
     normal = jnp.asarray(normal)
     centres = d.geom_xpos[sp.geom]  # (6, 3)
     radius = jnp.asarray(sp.radius, centres.dtype)
-    depth = radius - (centres - point) @ normal
+    depth = radius - kin.contract("ik,k->i", centres - point, normal)
     contact_pt = centres - normal[None, :] * (radius - 0.5 * depth)[:, None]
     if generic_jacobians:
         jacp = jnp.stack([mjx.jac(m, d, contact_pt[i], int(sp.body[i]))[0] for i in range(6)])
     else:
         jacp = kin.jacobians(d, contact_pt, sp.dofs, d.subtree_com[sp.root])  # mjx.jac's, (6, nv, 3)
     jac = jnp.swapaxes(jacp, 1, 2)  # (6, 3, nv)
-    vel = jac @ d.qvel  # (6, 3) contact point velocities
+    vel = kin.contract("ikv,v->ik", jac, d.qvel)  # (6, 3) contact point velocities
     touching = depth > 0.0
     x = jnp.where(touching, depth, 0.0)
     # sqrt's slope is infinite at 0, and 0 * inf is NaN in a reverse-mode gradient; the
     # inner where keeps it out (f_H ~ x^1.5 has slope 0 there), the values are unchanged.
     sqrt_x = jnp.where(touching, jnp.sqrt(jnp.where(touching, depth, 1.0)), 0.0)
     f_hertz = HERTZ * jnp.sqrt(radius) * x * sqrt_x
-    approach = -(vel @ normal)  # penetration rate
+    vel_n = kin.contract("ik,k->i", vel, normal)
+    approach = -vel_n  # penetration rate
     damp = 1.0 + 1.5 * HC["dissipation"] * approach
     pushing = f_hertz * damp > 0.0
     f_n = jnp.where(pushing, f_hertz * damp, 0.0)
-    v_t = vel - (vel @ normal)[:, None] * normal[None, :]
+    v_t = vel - vel_n[:, None] * normal[None, :]
     slip = jnp.sqrt(jnp.sum(v_t ** 2, axis=1) + 1e-18)
     v_tr = HC["transition_velocity"]
     # Regularised Coulomb: |f_t| = mu f_n min(slip / v_tr, 1), so |f_t| / slip is:
     c_tangent = f_n * HC["friction"] / jnp.maximum(slip, v_tr)
     force = f_n[:, None] * normal[None, :] - c_tangent[:, None] * v_t
-    qfrc = jnp.einsum("ikv,ik->v", jac, force)
+    qfrc = kin.contract("ikv,ik->v", jac, force)
     # d f_H / dx = 1.5 f_H / x = 1.5 HERTZ sqrt(R x): finite at first touch.
     k_normal = jnp.where(pushing, 1.5 * HERTZ * jnp.sqrt(radius) * sqrt_x * damp, 0.0)
     c_normal = jnp.where(pushing, 1.5 * HC["dissipation"] * f_hertz, 0.0)
@@ -141,10 +142,10 @@ def step_matrix(c: SphereContact, dt) -> jax.Array:
     never sticks a sliding foot; the friction's dependence on the normal force is left
     explicit (it would make the matrix unsymmetric).
     """
-    jn = jnp.einsum("ikv,k->iv", c.jac, c.normal)  # (6, nv) normal rows
+    jn = kin.contract("ikv,k->iv", c.jac, c.normal)  # (6, nv) normal rows
     a_n = dt * c.c_normal + dt * dt * c.k_normal - dt * c.c_tangent
-    return (jnp.einsum("i,ikv,ikw->vw", dt * c.c_tangent, c.jac, c.jac)
-            + jnp.einsum("i,iv,iw->vw", a_n, jn, jn))
+    return (kin.contract("i,ikv,ikw->vw", dt * c.c_tangent, c.jac, c.jac)
+            + kin.contract("i,iv,iw->vw", a_n, jn, jn))
 
 
 def sphere_forces(m: mjx.Model, d: mjx.Data, sp: Spheres, normal, point=None):

@@ -12,10 +12,12 @@ hinge and slide joints whose tendons are polylines through sites, which is all t
   once from the ``MjModel``), in MJX's own order of operations (quaternions composed,
   the hinge rotating about its anchor, matrices from quaternions), so the results
   agree with MJX to float32 rounding;
-* quaternion products and rotations are contractions with constant tensors (``einsum``
-  at float32 precision): one small ``dot`` each, where MJX's per-component code is
-  dozens of scalar operations (about 3x faster than MJX's kinematics at 256 envs on a
-  2-core CPU);
+* quaternion products and rotations are contractions with constant tensors at float32
+  precision, traced in the form the backend runs best (:func:`contractions`): on a CPU
+  one small ``dot`` each, where MJX's per-component code is dozens of scalar operations
+  (about 3x faster than MJX's kinematics at 256 envs on a 2-core CPU); elsewhere as
+  elementwise products and sums, which XLA fuses where a GPU would launch every small
+  dot on its own (98 kernels per physics step on an H100 instead of 153, BENCHMARKS.md);
 * ancestry masks (which dofs move a body) are static tables instead of scans.
 
 Everything reads the model's numbers from the ``mjx.Model`` (so a floor tilted through
@@ -25,6 +27,7 @@ Everything reads the model's numbers from the ``mjx.Model`` (so a floor tilted t
 
 from __future__ import annotations
 
+import contextlib
 from dataclasses import dataclass
 
 import jax
@@ -69,23 +72,126 @@ _H = _hamilton()
 _Q = _rotation()
 
 
-def _contract(spec, *operands):
+CONTRACTION_FORMS = ("auto", "einsum", "unrolled")
+_form = "auto"
+
+
+@contextlib.contextmanager
+def contractions(form: str):
+    """Trace the tree's contractions in ``form`` inside the block: ``einsum`` (XLA's
+    dot), ``unrolled`` (elementwise, :func:`unrolled_contract`) or ``auto``, the default:
+    einsum where JAX's default backend is a CPU, unrolled elsewhere. The form is read
+    when a function is traced, so a function jitted before keeps its own (for a program
+    compiled for another platform than the default one, e.g. a GPU kernel count from a
+    CPU host)."""
+    global _form
+    if form not in CONTRACTION_FORMS:
+        raise ValueError(f"contractions: form must be one of {list(CONTRACTION_FORMS)} (got {form!r})")
+    before, _form = _form, form
+    try:
+        yield
+    finally:
+        _form = before
+
+
+def contract(spec, *operands):
+    """``einsum`` at float32, in the form each backend runs best (:func:`contractions`):
+    XLA's dot on a CPU; elsewhere elementwise products and sums, which XLA fuses with
+    their neighbours where a GPU runs every small dot as a kernel of its own (the env
+    step's kernels per physics step on an H100: ``benchmarks/kernel_count.py``). Decided
+    at trace time: ``jax.lax.platform_dependent`` would keep both forms in every
+    program and doubles the CPU compile."""
+    return (einsum_highest if _traced_form() == "einsum" else unrolled_contract)(spec, *operands)
+
+
+def _traced_form() -> str:
+    return _form if _form != "auto" else ("einsum" if jax.default_backend() == "cpu" else "unrolled")
+
+
+# Longer sums run as one broadcast product and sum, except with the quaternion tensors.
+UNROLL_MAX = 6
+
+
+def _broadcast_contract(ins, out, summed, sizes, operands):
+    """The same contraction as one broadcast product reduced over the summed axes (a
+    single reduction kernel), for sums too long to unroll."""
+    order = list(out) + summed
+    prod = None
+    for letters, op in zip(ins, operands):
+        lead = np.ndim(op) - len(letters)
+        present = sorted(letters, key=order.index)
+        x = jnp.moveaxis(jnp.asarray(op), [lead + letters.index(c) for c in present],
+                         range(lead, lead + len(present)))
+        x = x.reshape(x.shape[:lead] + tuple(sizes[c] if c in letters else 1 for c in order))
+        prod = x if prod is None else prod * x
+    return jnp.sum(prod, axis=tuple(range(prod.ndim - len(summed), prod.ndim)))
+
+
+def einsum_highest(spec, *operands):
     return jnp.einsum(spec, *operands, precision=jax.lax.Precision.HIGHEST)
+
+
+def unrolled_contract(spec, *operands):
+    """``einsum(spec, *operands)`` as a sum of broadcast elementwise products, one per
+    combination of the contracted indices (all small here: 3, 4, 6, or the model's
+    bodies, dofs and tendon segments). Terms where a constant (numpy) operand is zero
+    are left out, so a contraction with a static 0/1 table costs its nonzeros.
+    ``...`` stands for leading axes, broadcast together and leading the output."""
+    ins, out = spec.replace("...", "").split("->")
+    ins = ins.split(",")
+    sizes = {}
+    for letters, op in zip(ins, operands):
+        for axis, c in zip(range(np.ndim(op) - len(letters), np.ndim(op)), letters):
+            sizes[c] = op.shape[axis]
+    summed = sorted({c for letters in ins for c in letters} - set(out))
+    tensor_const = any(isinstance(o, np.ndarray) and o.ndim > 2 for o in operands)
+    if not tensor_const and np.prod([sizes[c] for c in summed]) > UNROLL_MAX:
+        return _broadcast_contract(ins, out, summed, sizes, operands)
+    total = None
+    for combo in np.ndindex(*(sizes[c] for c in summed)):
+        at = dict(zip(summed, combo))
+        term, skip = None, False
+        for letters, op in zip(ins, operands):
+            lead = np.ndim(op) - len(letters)
+            index = (Ellipsis,) + tuple(at.get(c, slice(None)) for c in letters)
+            part = op[index]
+            if isinstance(op, np.ndarray) and not np.any(part):
+                skip = True
+                break
+            free = [c for c in letters if c not in at]
+            # The free named axes, moved into the output's order, size 1 where absent.
+            part = jnp.moveaxis(jnp.asarray(part), range(lead, lead + len(free)),
+                                [lead + sorted(free, key=out.index).index(c) for c in free])
+            shape = list(np.shape(part)[:lead]) + [sizes[c] if c in free else 1 for c in out]
+            part = part.reshape(shape)
+            term = part if term is None else term * part
+        if not skip:
+            total = term if total is None else total + term
+    if total is None:  # every term zero
+        lead = np.broadcast_shapes(*(np.shape(o)[:np.ndim(o) - len(letters)]
+                                     for letters, o in zip(ins, operands)))
+        return jnp.zeros(lead + tuple(sizes[c] for c in out), jnp.result_type(*operands))
+    return total  # every output axis has its full size from the operand that carries it
 
 
 def quat_mul(a, b):
     """Hamilton products of quaternions (..., 4)."""
-    return _contract("ijk,...j,...k->...i", _H, a, b)
+    return contract("ijk,...j,...k->...i", _H, a, b)
 
 
 def quat_to_mat(q):
     """Rotation matrices (..., 3, 3) of unit quaternions (..., 4)."""
-    return _contract("rcab,...a,...b->...rc", _Q, q, q)
+    return contract("rcab,...a,...b->...rc", _Q, q, q)
+
+
+def quat_rotate(q, v):
+    """``quat_to_mat(q) @ v`` without forming the matrix."""
+    return contract("rcab,...a,...b,...c->...r", _Q, q, q, v)
 
 
 def mat_vec(mat, v):
     """mat @ v over the last axes."""
-    return _contract("...ij,...j->...i", mat, v)
+    return contract("...ij,...j->...i", mat, v)
 
 
 @dataclass(frozen=True)
@@ -176,28 +282,41 @@ def kinematics(m: mjx.Model, d: mjx.Data, tree: Tree | None) -> mjx.Data:
     dq = (d.qpos - m.qpos0)[tree.jnt_qpos]  # each joint's angle or displacement
     half = 0.5 * dq
     local = jnp.concatenate([jnp.cos(half)[:, None], m.jnt_axis * jnp.sin(half)[:, None]], -1)
+    # As dots, each rotation's matrix is formed once and reused (the CPU's fastest form);
+    # elementwise, the chain carries only quaternions and positions, and the matrices are
+    # formed once at the end (fewer values kept between a GPU's kernels).
+    as_dots = _traced_form() == "einsum"
     xpos = [jnp.zeros(3, d.qpos.dtype)]
     xquat = [jnp.array([1.0, 0.0, 0.0, 0.0], d.qpos.dtype)]
     xmat = [jnp.eye(3, dtype=d.qpos.dtype)]
     anchor, axis = [None] * len(tree.hinge), [None] * len(tree.hinge)
+
+    def rotation(quat):  # v -> R(quat) v
+        if as_dots:
+            mat = quat_to_mat(quat)
+            return mat, lambda v: mat_vec(mat, v)
+        return None, lambda v: quat_rotate(quat, v)
+
     for b in range(1, len(tree.parent)):
         p = tree.parent[b]
-        pos = xpos[p] + mat_vec(xmat[p], m.body_pos[b])
+        pos = xpos[p] + (mat_vec(xmat[p], m.body_pos[b]) if as_dots
+                         else quat_rotate(xquat[p], m.body_pos[b]))
         quat = quat_mul(xquat[p], m.body_quat[b])
-        mat = quat_to_mat(quat)
+        mat, rotate = rotation(quat)
         for j in tree.body_joints[b]:
-            anchor[j] = mat_vec(mat, m.jnt_pos[j]) + pos
-            axis[j] = mat_vec(mat, m.jnt_axis[j])
+            anchor[j] = rotate(m.jnt_pos[j]) + pos
+            axis[j] = rotate(m.jnt_axis[j])
             if tree.hinge[j]:  # rotation about the anchor
                 quat = quat_mul(quat, local[j])
-                mat = quat_to_mat(quat)
-                pos = anchor[j] - mat_vec(mat, m.jnt_pos[j])
+                mat, rotate = rotation(quat)
+                pos = anchor[j] - rotate(m.jnt_pos[j])
             else:
                 pos = pos + axis[j] * dq[j]
         xpos.append(pos)
         xquat.append(quat)
         xmat.append(mat)
-    xpos, xquat, xmat = jnp.stack(xpos), jnp.stack(xquat), jnp.stack(xmat)
+    xpos, xquat = jnp.stack(xpos), jnp.stack(xquat)
+    xmat = jnp.stack(xmat) if as_dots else quat_to_mat(xquat)
 
     def frames(body, local_pos, local_quat):  # MJX's local_to_global, batched
         q = xquat[body]
@@ -244,10 +363,10 @@ def tendon(m: mjx.Model, d: mjx.Data, tree: Tree) -> mjx.Data:
                      dif / (length + _MINVAL * (length == 0))[:, None])
     lever = jnp.cross(p0 - d.subtree_com[tree.pair_root], unit)
     ang, lin = d.cdof[:, :3], d.cdof[:, 3:]
-    moment = tree.pair_sign * (_contract("pk,vk->pv", unit, lin)
-                               + _contract("pk,vk->pv", lever, ang))  # (npair, nv)
-    ten_length = _contract("tp,p->t", tree.pair_tendon, length)
-    ten_J = _contract("tp,pv->tv", tree.pair_tendon, moment)
+    moment = tree.pair_sign * (contract("pk,vk->pv", unit, lin)
+                               + contract("pk,vk->pv", lever, ang))  # (npair, nv)
+    ten_length = contract("tp,p->t", tree.pair_tendon, length)
+    ten_J = contract("tp,pv->tv", tree.pair_tendon, moment)
     nwrap = tree.wrap_site.shape[0]
     wrap_xpos = jnp.concatenate([d.site_xpos[tree.wrap_site], jnp.zeros((nwrap, 3), dif.dtype)])
     wrap_obj = np.concatenate([-np.ones(nwrap, int), np.zeros(nwrap, int)]).reshape(nwrap, 2)

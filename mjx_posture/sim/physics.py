@@ -67,8 +67,15 @@ def limit_forces(info: ModelInfo, d: mjx.Data, nv: int):
     lo, hi = info.limit_lo, info.limit_hi
     tau, dtau_dq = jax.jvp(lambda x: limit_torques(x, qd, lo, hi), (q,), (jnp.ones_like(q),))
     c = LIMIT_D * (step_up((q - hi) / LIMIT_TRANSITION) + step_up((lo - q) / LIMIT_TRANSITION))
-    z = jnp.zeros(nv, d.qvel.dtype)
-    return z.at[dofs].set(tau), z.at[dofs].set(jnp.maximum(-dtau_dq, 0.0)), z.at[dofs].set(c)
+    return tuple(place(x, dofs, nv) for x in (tau, jnp.maximum(-dtau_dq, 0.0), c))
+
+
+def place(values: jax.Array, index, n: int) -> jax.Array:
+    """``zeros(n).at[index].set(values)`` for a static ``index``, as a concatenation (a
+    GPU fuses it with its neighbours; the scatter is a kernel of its own)."""
+    where = {int(i): k for k, i in enumerate(np.asarray(index))}
+    zero = jnp.zeros((), values.dtype)
+    return jnp.stack([values[where[i]] if i in where else zero for i in range(n)])
 
 
 def tendon_forces_and_slopes(tendon: str, d: mjx.Data, ms: MuscleState, p: mus.MuscleParams):
@@ -137,7 +144,7 @@ def physics_step(m: mjx.Model, info: ModelInfo, p: mus.MuscleParams,
     ten_J = d._impl.ten_J
     # Step matrix: M + dt C + dt^2 K, with the tendons' and limits' parts.
     step_m = (mjx_support.full_m(m, d) + jnp.diag(dt * c_lim + dt * dt * k_lim)
-              + ten_J.T @ ((dt * dF_dv + dt * dt * dF_dL)[:, None] * ten_J))
+              + kin.contract("tv,t,tw->vw", ten_J, dt * dF_dv + dt * dt * dF_dL, ten_J))
     if spheres is None:
         d = d.replace(ctrl=-force, qfrc_applied=qfrc)
         d = mjx.fwd_actuation(m, d)
@@ -151,15 +158,15 @@ def physics_step(m: mjx.Model, info: ModelInfo, p: mus.MuscleParams,
         c = hc.sphere_forces_and_slopes(m, d, spheres, floor_normal,
                                         generic_jacobians=tree is None)
         # Tendon tension pulls along -dL/dq: the actuator transmission, done directly.
-        qfrc = qfrc + c.qfrc - ten_J.T @ force
+        qfrc = qfrc + c.qfrc - kin.contract("tv,t->v", ten_J, force)
         qfrc_smooth = qfrc - d.qfrc_bias
         step_m = step_m + hc.step_matrix(c, dt)
         qacc = spd_solve(step_m, qfrc_smooth)
         d = d.replace(ctrl=-force, qfrc_applied=qfrc, qfrc_smooth=qfrc_smooth,
                       qacc_smooth=qacc, qacc=qacc)
-        grf = jnp.asarray(np.eye(2)[spheres.foot].T, c.force.dtype) @ c.force
+        grf = kin.contract("fi,ik->fk", np.eye(2, dtype=np.float32)[spheres.foot].T, c.force)
     # The MTU length the fibre step sees is where the new velocities take it.
-    mtu_next = d.ten_length + dt * (ten_J @ (d.qvel + dt * d.qacc))
+    mtu_next = d.ten_length + dt * kin.contract("tv,v->t", ten_J, d.qvel + dt * d.qacc)
     d = mjx.euler(m, d)
     act = mus.activation_step(excitation, ms.activation, dt, p)
     if tendon == "elastic":
@@ -240,14 +247,14 @@ def _smooth_dynamics(m: mjx.Model, d: mjx.Data, tree: kin.Tree | None) -> mjx.Da
         d = mjx_smooth.com_pos(m, d)
         d = mjx_smooth.tendon(m, d)
         d = mjx_smooth.crb(m, d)
-        d = d.tree_replace({"_impl.ten_velocity": d._impl.ten_J @ d.qvel})
+        d = d.tree_replace({"_impl.ten_velocity": kin.contract("tv,v->t", d._impl.ten_J, d.qvel)})
         d = mjx_smooth.com_vel(m, d)
         return mjx_smooth.rne(m, d)
     d = kin.kinematics(m, d, tree)
     d = rb.com_pos(m, d, tree)
     d = kin.tendon(m, d, tree)
     d = rb.crb(m, d, tree)
-    d = d.tree_replace({"_impl.ten_velocity": d._impl.ten_J @ d.qvel})
+    d = d.tree_replace({"_impl.ten_velocity": kin.contract("tv,v->t", d._impl.ten_J, d.qvel)})
     d = rb.com_vel(m, d, tree)
     return rb.rne(m, d, tree)
 

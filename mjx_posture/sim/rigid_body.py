@@ -25,7 +25,7 @@ import numpy as np
 from mujoco import mjx
 from mujoco.mjx._src import support as mjx_support
 
-from mjx_posture.sim.kinematics import Tree, _contract
+from mjx_posture.sim.kinematics import Tree, contract
 
 _TRI = np.array([[0, 3, 4], [3, 1, 5], [4, 5, 2]])  # cinert's symmetric 3 x 3, by index
 
@@ -33,7 +33,7 @@ _TRI = np.array([[0, 3, 4], [3, 1, 5], [4, 5, 2]])  # cinert's symmetric 3 x 3, 
 def inert_mul(inert, v):
     """Spatial inertias (..., 10) times motions (..., 6): forces (..., 6)."""
     rot, pos, mass = inert[..., _TRI], inert[..., 6:9], inert[..., 9:]
-    ang = _contract("...ij,...j->...i", rot, v[..., :3]) + jnp.cross(pos, v[..., 3:])
+    ang = contract("...ij,...j->...i", rot, v[..., :3]) + jnp.cross(pos, v[..., 3:])
     return jnp.concatenate([ang, mass * v[..., 3:] - jnp.cross(pos, v[..., :3])], -1)
 
 
@@ -52,14 +52,14 @@ def motion_cross_force(v, f):
 def com_pos(m: mjx.Model, d: mjx.Data, tree: Tree) -> mjx.Data:
     """Subtree centres of mass, inertias (``cinert``) and motion dofs (``cdof``) at them."""
     mass = m.body_mass
-    msum = _contract("bc,c->b", tree.subtree, mass)
-    weighted = _contract("bc,ck->bk", tree.subtree, mass[:, None] * d.xipos)
+    msum = contract("bc,c->b", tree.subtree, mass)
+    weighted = contract("bc,ck->bk", tree.subtree, mass[:, None] * d.xipos)
     subtree_com = jnp.where((msum < mujoco.mjMINVAL)[:, None], d.xipos,
                             weighted / jnp.maximum(msum, mujoco.mjMINVAL)[:, None])
     root_com = subtree_com[tree.root]
     off = d.xipos - root_com
     # ximat diag(I) ximat^T, then the parallel axis term mass (|off|^2 1 - off off^T).
-    rot = _contract("bij,bj,bkj->bik", d.ximat, m.body_inertia, d.ximat)
+    rot = contract("bij,bj,bkj->bik", d.ximat, m.body_inertia, d.ximat)
     rot = rot + mass[:, None, None] * (jnp.sum(off * off, -1)[:, None, None] * jnp.eye(3)
                                        - off[:, :, None] * off[:, None, :])
     tri = rot[:, [0, 1, 2, 0, 0, 1], [0, 1, 2, 1, 2, 2]]
@@ -74,11 +74,11 @@ def com_pos(m: mjx.Model, d: mjx.Data, tree: Tree) -> mjx.Data:
 
 def crb(m: mjx.Model, d: mjx.Data, tree: Tree) -> mjx.Data:
     """Composite inertias (``crb``) and the joint-space inertia matrix (``M``)."""
-    crb_body = _contract("bc,ck->bk", tree.subtree, d._impl.cinert).at[0].set(0.0)
+    crb_body = contract("bc,ck->bk", tree.subtree, d._impl.cinert).at[0].set(0.0)
     force = inert_mul(crb_body[tree.dof_body], d.cdof)  # (nv, 6)
     # The crb of the deeper dof of a pair, i.e. row i's, for every j on i's chain.
     chain = tree.dof_before | np.eye(len(tree.dof_body), dtype=bool)
-    lower = jnp.where(chain, _contract("ik,jk->ij", force, d.cdof), 0.0)
+    lower = jnp.where(chain, contract("ik,jk->ij", force, d.cdof), 0.0)
     qm = lower + jnp.tril(lower, -1).T + jnp.diag(m.dof_armature)
     if mjx_support.is_sparse(m):
         i = np.repeat(np.arange(m.nv), m.M_rownnz)
@@ -89,8 +89,8 @@ def crb(m: mjx.Model, d: mjx.Data, tree: Tree) -> mjx.Data:
 def com_vel(m: mjx.Model, d: mjx.Data, tree: Tree) -> mjx.Data:
     """Body velocities (``cvel``) and the motion dofs' rates (``cdof_dot``)."""
     dof_vel = d.cdof * d.qvel[:, None]
-    cvel = _contract("bv,vk->bk", tree.body_dofs.astype(dof_vel.dtype), dof_vel)
-    before = _contract("iv,vk->ik", tree.dof_before.astype(dof_vel.dtype), dof_vel)
+    cvel = contract("bv,vk->bk", tree.body_dofs.astype(dof_vel.dtype), dof_vel)
+    before = contract("iv,vk->ik", tree.dof_before.astype(dof_vel.dtype), dof_vel)
     return d.replace(cvel=cvel, cdof_dot=motion_cross(before, d.cdof))
 
 
@@ -101,9 +101,9 @@ def rne(m: mjx.Model, d: mjx.Data, tree: Tree) -> mjx.Data:
         base = jnp.zeros(6, d.qvel.dtype)
     else:
         base = jnp.concatenate([jnp.zeros(3, d.qvel.dtype), -m.opt.gravity])
-    cacc = base + _contract("bv,vk->bk", tree.body_dofs.astype(d.qvel.dtype),
+    cacc = base + contract("bv,vk->bk", tree.body_dofs.astype(d.qvel.dtype),
                             d.cdof_dot * d.qvel[:, None])
     cinert = d._impl.cinert
     local = inert_mul(cinert, cacc) + motion_cross_force(d.cvel, inert_mul(cinert, d.cvel))
-    cfrc = _contract("bc,ck->bk", tree.subtree, local)
+    cfrc = contract("bc,ck->bk", tree.subtree, local)
     return d.replace(qfrc_bias=jnp.sum(d.cdof * cfrc[tree.dof_body], -1))
