@@ -3,7 +3,7 @@
 # so that a call cut short (each step's own limit, or the call's) keeps what ran:
 #  1. the training chunk at batch 4096 (512 envs, 32 updates per iteration) with flat
 #     updates at bfloat16, the fastest variant: issue 10's >= 1,500 updates/s on one H100;
-#  2. the env on the joint tree with its contractions in elementwise form (98 kernels per
+#  2. the env on the joint tree with its contractions in elementwise form (90 kernels per
 #     physics step on an H100 by benchmarks/kernel_count.py, MJX's pipeline 220) at 4096
 #     and 16384 envs, then the default pipeline (auto: MJX's on a GPU) at 1024-32768:
 #     issue 9's >= 1M env steps/s at 4096 envs on one H100, and which pipeline `auto`

@@ -11,6 +11,7 @@ import pytest
 from conftest import BATCH, CHUNK, HORIZON
 from mjx_posture import OBS_GROUPS, OBS_SIZE, Scenario, make_env, rollout
 from mjx_posture.config import ConfigError, EnvConfig, RewardConfig
+from mjx_posture.sim import kinematics as kin
 from mjx_posture.sim.env import REWARD_TERMS, euler_xyz
 
 T = np.array([[1, 0, 0], [0, 0, -1], [0, 1, 0]], float)  # OpenSim -> MuJoCo
@@ -97,6 +98,14 @@ def test_observation_matches_mujoco_kinematics(env, step1):
     np.testing.assert_allclose(jp[2], [q["knee_angle_r"], 0, 0], atol=1e-6)
     np.testing.assert_allclose(jp[6], [q["ankle_angle_l"], 0, 0], atol=1e-6)
     np.testing.assert_allclose(obs[OBS_GROUPS["activation"]], np.asarray(s.muscle.activation))
+    # The tendons' constant wrap fields are set at reset, not every physics step: still
+    # MuJoCo's (and the tree's, which test_kinematics holds to MJX's) after stepping.
+    mujoco.mj_tendon(m, d)
+    for name in ("ten_wrapadr", "ten_wrapnum"):
+        np.testing.assert_array_equal(np.asarray(getattr(s.data._impl, name)), getattr(d, name),
+                                      err_msg=name)
+    np.testing.assert_array_equal(np.asarray(s.data._impl.wrap_obj),
+                                  np.asarray(kin.tendon_constants(env.info.tree)["_impl.wrap_obj"]))
 
 
 def test_euler_xyz_roundtrip():

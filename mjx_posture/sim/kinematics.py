@@ -17,7 +17,7 @@ hinge and slide joints whose tendons are polylines through sites, which is all t
   one small ``dot`` each, where MJX's per-component code is dozens of scalar operations
   (about 3x faster than MJX's kinematics at 256 envs on a 2-core CPU); elsewhere as
   elementwise products and sums, which XLA fuses where a GPU would launch every small
-  dot on its own (98 kernels per physics step on an H100 instead of 153, BENCHMARKS.md);
+  dot on its own (90 kernels per physics step on an H100 instead of 153, BENCHMARKS.md);
 * ancestry masks (which dofs move a body) are static tables instead of scans.
 
 Everything reads the model's numbers from the ``mjx.Model`` (so a floor tilted through
@@ -114,8 +114,16 @@ UNROLL_MAX = 6
 
 def _broadcast_contract(ins, out, summed, sizes, operands):
     """The same contraction as one broadcast product reduced over the summed axes (a
-    single reduction kernel), for sums too long to unroll."""
-    order = list(out) + summed
+    single reduction kernel), for sums too long to unroll. The summed axes sit where the
+    largest array operand has them, so that it is read in its own layout (a transpose
+    would be a kernel of its own on a GPU)."""
+    arrays = [(np.size(o), letters) for letters, o in zip(ins, operands)
+              if not isinstance(o, np.ndarray)]
+    big = max(arrays)[1] if arrays else ins[0]
+    order = list(out)
+    for c in [c for c in big if c in summed] + [c for c in summed if c not in big]:
+        before = [x for x in big[:big.index(c)] if x in order] if c in big else order
+        order.insert(order.index(before[-1]) + 1 if before else 0, c)
     prod = None
     for letters, op in zip(ins, operands):
         lead = np.ndim(op) - len(letters)
@@ -124,7 +132,8 @@ def _broadcast_contract(ins, out, summed, sizes, operands):
                          range(lead, lead + len(present)))
         x = x.reshape(x.shape[:lead] + tuple(sizes[c] if c in letters else 1 for c in order))
         prod = x if prod is None else prod * x
-    return jnp.sum(prod, axis=tuple(range(prod.ndim - len(summed), prod.ndim)))
+    first = prod.ndim - len(order)
+    return jnp.sum(prod, axis=tuple(first + order.index(c) for c in summed))
 
 
 def einsum_highest(spec, *operands):
@@ -172,6 +181,15 @@ def unrolled_contract(spec, *operands):
                                      for letters, o in zip(ins, operands)))
         return jnp.zeros(lead + tuple(sizes[c] for c in out), jnp.result_type(*operands))
     return total  # every output axis has its full size from the operand that carries it
+
+
+def cross(a, b):
+    """Cross products over the last axis (broadcast): ``jnp.cross``'s arithmetic, its
+    components stacked in place (``jnp.cross`` stacks them first and transposes, a
+    kernel of its own on a GPU)."""
+    a0, a1, a2 = a[..., 0], a[..., 1], a[..., 2]
+    b0, b1, b2 = b[..., 0], b[..., 1], b[..., 2]
+    return jnp.stack([a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0], -1)
 
 
 def quat_mul(a, b):
@@ -340,13 +358,25 @@ def jacobians(d: mjx.Data, points, dofs: np.ndarray, root_com) -> jax.Array:
     ``root_com`` (n, 3) is the subtree CoM of each body's root (after ``com_pos``)."""
     offset = points - root_com  # (n, 3)
     ang, lin = d.cdof[:, :3], d.cdof[:, 3:]  # (nv, 3) each
-    cross = jnp.cross(ang[None, :, :], offset[:, None, :])
-    return jnp.where(dofs[:, :, None], lin[None] + cross, 0.0)
+    turn = cross(ang[None, :, :], offset[:, None, :])
+    return jnp.where(dofs[:, :, None], lin[None] + turn, 0.0)
 
 
-def tendon(m: mjx.Model, d: mjx.Data, tree: Tree) -> mjx.Data:
+def tendon_constants(tree: Tree) -> dict:
+    """The wrap fields ``mjx.smooth.tendon`` sets that never change for site paths (the
+    wrap addresses and object types), for ``Data.tree_replace``."""
+    nwrap = tree.wrap_site.shape[0]
+    wrap_obj = np.concatenate([-np.ones(nwrap, int), np.zeros(nwrap, int)]).reshape(nwrap, 2)
+    return {"_impl.ten_wrapadr": jnp.asarray(tree.ten_wrapadr, int),
+            "_impl.ten_wrapnum": jnp.asarray(tree.ten_wrapnum, int),
+            "_impl.wrap_obj": jnp.asarray(wrap_obj)}
+
+
+def tendon(m: mjx.Model, d: mjx.Data, tree: Tree, constants: bool = True) -> mjx.Data:
     """``mjx.smooth.tendon`` for site-path tendons: lengths, Jacobians (``ten_J``) and
-    the wrap points; needs the site frames and ``com_pos``.
+    the wrap points; needs the site frames and ``com_pos``. ``constants=False`` leaves
+    the fields of :func:`tendon_constants` as ``d`` has them (the env sets them once at
+    reset: written every physics step, a GPU spends a kernel on each).
 
     A segment from p0 to p1 with unit direction u lengthens at (J(p1) - J(p0)) qdot . u.
     A dof that moves both ends moves them rigidly, (w x (p1 - p0)) . u = 0, so only the
@@ -361,7 +391,7 @@ def tendon(m: mjx.Model, d: mjx.Data, tree: Tree) -> mjx.Data:
     length = jnp.where(zero, 0.0, jnp.sqrt(jnp.sum(jnp.where(zero[:, None], 1.0, dif) ** 2, -1)))
     unit = jnp.where((length < _MINVAL)[:, None], jnp.array([1.0, 0.0, 0.0], dif.dtype),
                      dif / (length + _MINVAL * (length == 0))[:, None])
-    lever = jnp.cross(p0 - d.subtree_com[tree.pair_root], unit)
+    lever = cross(p0 - d.subtree_com[tree.pair_root], unit)
     ang, lin = d.cdof[:, :3], d.cdof[:, 3:]
     moment = tree.pair_sign * (contract("pk,vk->pv", unit, lin)
                                + contract("pk,vk->pv", lever, ang))  # (npair, nv)
@@ -369,10 +399,6 @@ def tendon(m: mjx.Model, d: mjx.Data, tree: Tree) -> mjx.Data:
     ten_J = contract("tp,pv->tv", tree.pair_tendon, moment)
     nwrap = tree.wrap_site.shape[0]
     wrap_xpos = jnp.concatenate([d.site_xpos[tree.wrap_site], jnp.zeros((nwrap, 3), dif.dtype)])
-    wrap_obj = np.concatenate([-np.ones(nwrap, int), np.zeros(nwrap, int)]).reshape(nwrap, 2)
-    return d.tree_replace({
-        "ten_length": ten_length, "_impl.ten_J": ten_J,
-        "_impl.ten_wrapadr": jnp.asarray(tree.ten_wrapadr, int),
-        "_impl.ten_wrapnum": jnp.asarray(tree.ten_wrapnum, int),
-        "_impl.wrap_xpos": wrap_xpos.reshape(nwrap, 6),
-        "_impl.wrap_obj": jnp.asarray(wrap_obj)})
+    fields = {"ten_length": ten_length, "_impl.ten_J": ten_J,
+              "_impl.wrap_xpos": wrap_xpos.reshape(nwrap, 6)}
+    return d.tree_replace({**fields, **(tendon_constants(tree) if constants else {})})

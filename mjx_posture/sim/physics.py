@@ -252,7 +252,7 @@ def _smooth_dynamics(m: mjx.Model, d: mjx.Data, tree: kin.Tree | None) -> mjx.Da
         return mjx_smooth.rne(m, d)
     d = kin.kinematics(m, d, tree)
     d = rb.com_pos(m, d, tree)
-    d = kin.tendon(m, d, tree)
+    d = kin.tendon(m, d, tree, constants=False)  # set at reset (PostureEnv's template)
     d = rb.crb(m, d, tree)
     d = d.tree_replace({"_impl.ten_velocity": kin.contract("tv,v->t", d._impl.ten_J, d.qvel)})
     d = rb.com_vel(m, d, tree)

@@ -25,7 +25,7 @@ import numpy as np
 from mujoco import mjx
 from mujoco.mjx._src import support as mjx_support
 
-from mjx_posture.sim.kinematics import Tree, contract
+from mjx_posture.sim.kinematics import Tree, contract, cross
 
 _TRI = np.array([[0, 3, 4], [3, 1, 5], [4, 5, 2]])  # cinert's symmetric 3 x 3, by index
 
@@ -33,20 +33,20 @@ _TRI = np.array([[0, 3, 4], [3, 1, 5], [4, 5, 2]])  # cinert's symmetric 3 x 3, 
 def inert_mul(inert, v):
     """Spatial inertias (..., 10) times motions (..., 6): forces (..., 6)."""
     rot, pos, mass = inert[..., _TRI], inert[..., 6:9], inert[..., 9:]
-    ang = contract("...ij,...j->...i", rot, v[..., :3]) + jnp.cross(pos, v[..., 3:])
-    return jnp.concatenate([ang, mass * v[..., 3:] - jnp.cross(pos, v[..., :3])], -1)
+    ang = contract("...ij,...j->...i", rot, v[..., :3]) + cross(pos, v[..., 3:])
+    return jnp.concatenate([ang, mass * v[..., 3:] - cross(pos, v[..., :3])], -1)
 
 
 def motion_cross(u, v):
     """Spatial motion cross products (..., 6)."""
-    lin = jnp.cross(u[..., 3:], v[..., :3]) + jnp.cross(u[..., :3], v[..., 3:])
-    return jnp.concatenate([jnp.cross(u[..., :3], v[..., :3]), lin], -1)
+    lin = cross(u[..., 3:], v[..., :3]) + cross(u[..., :3], v[..., 3:])
+    return jnp.concatenate([cross(u[..., :3], v[..., :3]), lin], -1)
 
 
 def motion_cross_force(v, f):
     """Spatial motion-force cross products (..., 6)."""
-    ang = jnp.cross(v[..., :3], f[..., :3]) + jnp.cross(v[..., 3:], f[..., 3:])
-    return jnp.concatenate([ang, jnp.cross(v[..., :3], f[..., 3:])], -1)
+    ang = cross(v[..., :3], f[..., :3]) + cross(v[..., 3:], f[..., 3:])
+    return jnp.concatenate([ang, cross(v[..., :3], f[..., 3:])], -1)
 
 
 def com_pos(m: mjx.Model, d: mjx.Data, tree: Tree) -> mjx.Data:
@@ -67,7 +67,7 @@ def com_pos(m: mjx.Model, d: mjx.Data, tree: Tree) -> mjx.Data:
     jnt = tree.dof_jnt
     axis, anchor = d.xaxis[jnt], d.xanchor[jnt]
     hinge = np.array([tree.hinge[j] for j in jnt])[:, None]
-    lever = jnp.cross(axis, root_com[tree.dof_body] - anchor)
+    lever = cross(axis, root_com[tree.dof_body] - anchor)
     cdof = jnp.concatenate([jnp.where(hinge, axis, 0.0), jnp.where(hinge, lever, axis)], -1)
     return d.tree_replace({"subtree_com": subtree_com, "_impl.cinert": cinert, "cdof": cdof})
 
