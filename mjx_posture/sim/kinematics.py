@@ -142,10 +142,11 @@ def einsum_highest(spec, *operands):
 
 def unrolled_contract(spec, *operands):
     """``einsum(spec, *operands)`` as a sum of broadcast elementwise products, one per
-    combination of the contracted indices (all small here: 3, 4, 6, or the model's
-    bodies, dofs and tendon segments). Terms where a constant (numpy) operand is zero
-    are left out, so a contraction with a static 0/1 table costs its nonzeros.
-    ``...`` stands for leading axes, broadcast together and leading the output."""
+    combination of the contracted indices, for sums of up to ``UNROLL_MAX`` terms and
+    the quaternion tensors' (terms where the constant tensor is zero left out); longer
+    sums (over the bodies, dofs, tendons or segments) as one broadcast product and
+    reduction. ``...`` stands for leading axes, broadcast together and leading the
+    output."""
     ins, out = spec.replace("...", "").split("->")
     ins = ins.split(",")
     sizes = {}
