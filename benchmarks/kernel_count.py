@@ -191,16 +191,16 @@ def env_kernels(device, batch: int, steps: int, substeps: int, rigid_body: str,
     from mjx_posture import make_env
 
     try:  # an older checkout on PYTHONPATH may lack the module (or find this one's)
-        from mjx_posture.sim import kinematics as kin
+        from mjx_posture.sim import contraction as ct
         here = Path(mjx_posture.__file__).resolve().parent
-        kin = kin if Path(kin.__file__).resolve().parents[1] == here else None
+        ct = ct if Path(ct.__file__).resolve().parents[1] == here else None
     except ImportError:
-        kin = None
-    if kin is None or not hasattr(kin, "contractions"):  # such checkouts: dots only
-        contractions = "einsum (before kinematics.contractions)"
+        ct = None
+    if ct is None:  # such checkouts have XLA's dots only
+        contractions = "einsum (before sim.contraction)"
         form = contextlib.nullcontext()
     else:
-        form = kin.contractions(contractions)
+        form = ct.contractions(contractions)
     jax.clear_caches()  # the env's jitted step keeps the form it was first traced with
     with form:
         kw = {} if rigid_body == "none" else dict(rigid_body=rigid_body)
@@ -247,8 +247,8 @@ def main(argv=None):
                     help="the env's rigid_body pipelines to count (none: a checkout without "
                          "the option, MJX's pipeline)")
     ap.add_argument("--contractions", nargs="+", choices=["einsum", "unrolled"], default=["unrolled"],
-                    help="the contraction forms (kinematics.contractions; unrolled: what a GPU "
-                         "host traces)")
+                    help="the contraction forms (sim.contraction.contractions; unrolled: what "
+                         "a GPU host traces)")
     ap.add_argument("--program", choices=["env", "update"], default="env",
                     help="env: kernels per physics step; update: kernels per DDPG update")
     ap.add_argument("--config", type=Path, default=Path("configs/iterative.yaml"),

@@ -15,6 +15,7 @@ from mujoco import mjx
 from mujoco.mjx._src import smooth as mjx_smooth
 
 from mjx_posture.sim import contact as hc
+from mjx_posture.sim import contraction as ct
 from mjx_posture.sim import kinematics as kin
 from mjx_posture.sim import model as M
 from mjx_posture.sim import rigid_body as rb
@@ -54,9 +55,9 @@ def poses(m, n=4, seed=0):
 
 @pytest.mark.parametrize("form", ["einsum", "unrolled"])
 def test_tree_pipeline_matches_mjx_and_mujoco(model, form):
-    """Both forms of the tree's contractions (``kin.contractions``: XLA's dot on a CPU,
-    the elementwise form elsewhere), each forced here on the CPU."""
-    with kin.contractions(form):
+    """Both forms of the tree's contractions (``contraction.contractions``: XLA's dot on
+    a CPU, the elementwise form elsewhere), each forced here on the CPU."""
+    with ct.contractions(form):
         _check_tree_pipeline(model)
 
 
@@ -142,12 +143,12 @@ def test_unrolled_contractions_equal_einsum():
              ("ikv,ik->v", r(6, 3, 14), r(6, 3)), ("i,ikv,ikw->vw", r(6), r(6, 3, 14), r(6, 3, 14)),
              ("i,iv,iw->vw", r(6), r(6, 14), r(6, 14)), ("tv,t,tw->vw", r(22, 14), r(22), r(22, 14))]
     for spec, *ops in cases:
-        want = kin.einsum_highest(spec, *(jnp.asarray(o) for o in ops))
-        got = kin.unrolled_contract(spec, *ops)
+        want = ct.einsum_highest(spec, *(jnp.asarray(o) for o in ops))
+        got = ct.unrolled_contract(spec, *ops)
         np.testing.assert_allclose(np.asarray(got), np.asarray(want), rtol=1e-5, atol=1e-5,
                                    err_msg=spec)
         axes = tuple(None if isinstance(o, np.ndarray) else 0 for o in ops)
-        batched = jax.vmap(lambda *xs: kin.unrolled_contract(spec, *xs), in_axes=axes)(
+        batched = jax.vmap(lambda *xs: ct.unrolled_contract(spec, *xs), in_axes=axes)(
             *(o if isinstance(o, np.ndarray) else jnp.stack([o, 2 * o]) for o in ops))
         assert batched.shape == (2,) + want.shape, spec
         np.testing.assert_allclose(np.asarray(batched[0]), np.asarray(want), rtol=1e-5,
@@ -156,11 +157,11 @@ def test_unrolled_contractions_equal_einsum():
 
 def test_contraction_form_is_checked_and_restored():
     with pytest.raises(ValueError, match="einsum"):
-        with kin.contractions("dots"):
+        with ct.contractions("dots"):
             pass
-    with kin.contractions("unrolled"):
-        assert kin._traced_form() == "unrolled"
-    assert kin._traced_form() == "einsum"  # auto, on this CPU
+    with ct.contractions("unrolled"):
+        assert ct._traced_form() == "unrolled"
+    assert ct._traced_form() == "einsum"  # auto, on this CPU
 
 
 def test_contact_jacobians_are_the_tree_ones(model):

@@ -30,6 +30,7 @@ from flax import struct
 from mujoco import mjx
 
 from mjx_posture.sim import kinematics as kin
+from mjx_posture.sim.contraction import contract
 from mjx_posture.sim import model_facts as F
 from mjx_posture.sim.model import FOOT_GEOMS
 
@@ -100,21 +101,21 @@ def sphere_forces_and_slopes(m: mjx.Model, d: mjx.Data, sp: Spheres, normal,
     normal = jnp.asarray(normal)
     centres = d.geom_xpos[sp.geom]  # (6, 3)
     radius = jnp.asarray(sp.radius, centres.dtype)
-    depth = radius - kin.contract("ik,k->i", centres - point, normal)
+    depth = radius - contract("ik,k->i", centres - point, normal)
     contact_pt = centres - normal[None, :] * (radius - 0.5 * depth)[:, None]
     if generic_jacobians:
         jacp = jnp.stack([mjx.jac(m, d, contact_pt[i], int(sp.body[i]))[0] for i in range(6)])
     else:
         jacp = kin.jacobians(d, contact_pt, sp.dofs, d.subtree_com[sp.root])  # mjx.jac's, (6, nv, 3)
     jac = jnp.swapaxes(jacp, 1, 2)  # (6, 3, nv)
-    vel = kin.contract("ikv,v->ik", jac, d.qvel)  # (6, 3) contact point velocities
+    vel = contract("ikv,v->ik", jac, d.qvel)  # (6, 3) contact point velocities
     touching = depth > 0.0
     x = jnp.where(touching, depth, 0.0)
     # sqrt's slope is infinite at 0, and 0 * inf is NaN in a reverse-mode gradient; the
     # inner where keeps it out (f_H ~ x^1.5 has slope 0 there), the values are unchanged.
     sqrt_x = jnp.where(touching, jnp.sqrt(jnp.where(touching, depth, 1.0)), 0.0)
     f_hertz = HERTZ * jnp.sqrt(radius) * x * sqrt_x
-    vel_n = kin.contract("ik,k->i", vel, normal)
+    vel_n = contract("ik,k->i", vel, normal)
     approach = -vel_n  # penetration rate
     damp = 1.0 + 1.5 * HC["dissipation"] * approach
     pushing = f_hertz * damp > 0.0
@@ -125,7 +126,7 @@ def sphere_forces_and_slopes(m: mjx.Model, d: mjx.Data, sp: Spheres, normal,
     # Regularised Coulomb: |f_t| = mu f_n min(slip / v_tr, 1), so |f_t| / slip is:
     c_tangent = f_n * HC["friction"] / jnp.maximum(slip, v_tr)
     force = f_n[:, None] * normal[None, :] - c_tangent[:, None] * v_t
-    qfrc = kin.contract("ikv,ik->v", jac, force)
+    qfrc = contract("ikv,ik->v", jac, force)
     # d f_H / dx = 1.5 f_H / x = 1.5 HERTZ sqrt(R x): finite at first touch.
     k_normal = jnp.where(pushing, 1.5 * HERTZ * jnp.sqrt(radius) * sqrt_x * damp, 0.0)
     c_normal = jnp.where(pushing, 1.5 * HC["dissipation"] * f_hertz, 0.0)
@@ -142,10 +143,10 @@ def step_matrix(c: SphereContact, dt) -> jax.Array:
     never sticks a sliding foot; the friction's dependence on the normal force is left
     explicit (it would make the matrix unsymmetric).
     """
-    jn = kin.contract("ikv,k->iv", c.jac, c.normal)  # (6, nv) normal rows
+    jn = contract("ikv,k->iv", c.jac, c.normal)  # (6, nv) normal rows
     a_n = dt * c.c_normal + dt * dt * c.k_normal - dt * c.c_tangent
-    return (kin.contract("i,ikv,ikw->vw", dt * c.c_tangent, c.jac, c.jac)
-            + kin.contract("i,iv,iw->vw", a_n, jn, jn))
+    return (contract("i,ikv,ikw->vw", dt * c.c_tangent, c.jac, c.jac)
+            + contract("i,iv,iw->vw", a_n, jn, jn))
 
 
 def sphere_forces(m: mjx.Model, d: mjx.Data, sp: Spheres, normal, point=None):

@@ -26,6 +26,7 @@ from mujoco.mjx._src import support as mjx_support
 from mjx_posture.config import RigidBody
 from mjx_posture.sim import contact as hc
 from mjx_posture.sim import kinematics as kin
+from mjx_posture.sim.contraction import contract
 from mjx_posture.sim import model_facts as F
 from mjx_posture.sim import muscle as mus
 from mjx_posture.sim import rigid_body as rb
@@ -144,7 +145,7 @@ def physics_step(m: mjx.Model, info: ModelInfo, p: mus.MuscleParams,
     ten_J = d._impl.ten_J
     # Step matrix: M + dt C + dt^2 K, with the tendons' and limits' parts.
     step_m = (mjx_support.full_m(m, d) + jnp.diag(dt * c_lim + dt * dt * k_lim)
-              + kin.contract("tv,t,tw->vw", ten_J, dt * dF_dv + dt * dt * dF_dL, ten_J))
+              + contract("tv,t,tw->vw", ten_J, dt * dF_dv + dt * dt * dF_dL, ten_J))
     if spheres is None:
         d = d.replace(ctrl=-force, qfrc_applied=qfrc)
         d = mjx.fwd_actuation(m, d)
@@ -158,15 +159,15 @@ def physics_step(m: mjx.Model, info: ModelInfo, p: mus.MuscleParams,
         c = hc.sphere_forces_and_slopes(m, d, spheres, floor_normal,
                                         generic_jacobians=tree is None)
         # Tendon tension pulls along -dL/dq: the actuator transmission, done directly.
-        qfrc = qfrc + c.qfrc - kin.contract("tv,t->v", ten_J, force)
+        qfrc = qfrc + c.qfrc - contract("tv,t->v", ten_J, force)
         qfrc_smooth = qfrc - d.qfrc_bias
         step_m = step_m + hc.step_matrix(c, dt)
         qacc = spd_solve(step_m, qfrc_smooth)
         d = d.replace(ctrl=-force, qfrc_applied=qfrc, qfrc_smooth=qfrc_smooth,
                       qacc_smooth=qacc, qacc=qacc)
-        grf = kin.contract("fi,ik->fk", np.eye(2, dtype=np.float32)[spheres.foot].T, c.force)
+        grf = contract("fi,ik->fk", np.eye(2, dtype=np.float32)[spheres.foot].T, c.force)
     # The MTU length the fibre step sees is where the new velocities take it.
-    mtu_next = d.ten_length + dt * kin.contract("tv,v->t", ten_J, d.qvel + dt * d.qacc)
+    mtu_next = d.ten_length + dt * contract("tv,v->t", ten_J, d.qvel + dt * d.qacc)
     d = mjx.euler(m, d)
     act = mus.activation_step(excitation, ms.activation, dt, p)
     if tendon == "elastic":
@@ -247,14 +248,14 @@ def _smooth_dynamics(m: mjx.Model, d: mjx.Data, tree: kin.Tree | None) -> mjx.Da
         d = mjx_smooth.com_pos(m, d)
         d = mjx_smooth.tendon(m, d)
         d = mjx_smooth.crb(m, d)
-        d = d.tree_replace({"_impl.ten_velocity": kin.contract("tv,v->t", d._impl.ten_J, d.qvel)})
+        d = d.tree_replace({"_impl.ten_velocity": contract("tv,v->t", d._impl.ten_J, d.qvel)})
         d = mjx_smooth.com_vel(m, d)
         return mjx_smooth.rne(m, d)
     d = kin.kinematics(m, d, tree)
     d = rb.com_pos(m, d, tree)
     d = kin.tendon(m, d, tree, constants=False)  # set at reset (PostureEnv's template)
     d = rb.crb(m, d, tree)
-    d = d.tree_replace({"_impl.ten_velocity": kin.contract("tv,v->t", d._impl.ten_J, d.qvel)})
+    d = d.tree_replace({"_impl.ten_velocity": contract("tv,v->t", d._impl.ten_J, d.qvel)})
     d = rb.com_vel(m, d, tree)
     return rb.rne(m, d, tree)
 

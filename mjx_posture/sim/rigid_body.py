@@ -25,7 +25,8 @@ import numpy as np
 from mujoco import mjx
 from mujoco.mjx._src import support as mjx_support
 
-from mjx_posture.sim.kinematics import Tree, contract, cross
+from mjx_posture.sim.contraction import contract, cross
+from mjx_posture.sim.kinematics import Tree
 
 _TRI = np.array([[0, 3, 4], [3, 1, 5], [4, 5, 2]])  # cinert's symmetric 3 x 3, by index
 
