@@ -48,7 +48,6 @@ import time
 from pathlib import Path
 
 
-
 def prepare_environment():
     """Before JAX starts: no GPU is used or looked for, the CUDA plugin's check of the
     CUDA libraries (which a compile does not need) is skipped, Triton GEMMs are off."""

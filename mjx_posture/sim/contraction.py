@@ -42,12 +42,8 @@ def contractions(form: str):
 
 
 def contract(spec, *operands):
-    """``einsum`` at float32, in the form each backend runs best (:func:`contractions`):
-    XLA's dot on a CPU; elsewhere elementwise products and sums, which XLA fuses with
-    their neighbours where a GPU runs every small dot as a kernel of its own (the env
-    step's kernels per physics step on an H100: ``benchmarks/kernel_count.py``). Decided
-    at trace time: ``jax.lax.platform_dependent`` would keep both forms in every
-    program and doubles the CPU compile."""
+    """``einsum(spec, *operands)`` at float32 in the form :func:`contractions` picks at
+    trace time: :func:`einsum_highest` (XLA's dot) or :func:`unrolled_contract`."""
     return (einsum_highest if _traced_form() == "einsum" else unrolled_contract)(spec, *operands)
 
 

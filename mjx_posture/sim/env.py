@@ -166,8 +166,7 @@ class PostureEnv:
         zeros = jnp.zeros(m.nv, jnp.float32)
         obs = self.observe(d, zeros, a0)
         data = mjx.make_data(self.mjx_model).replace(qpos=jnp.asarray(self.info.qpos0))
-        if self.info.tree is not None:  # the tendons' constant wrap fields, set once
-            data = data.tree_replace(kin.tendon_constants(self.info.tree))
+        data = data.tree_replace(kin.tendon_constants(self.info.tree))  # set once, here
         # body_pos y entries of the 13 real bodies: shifted by the drop height at reset.
         lift = np.zeros(OBS_SIZE, np.float32)
         lift[OBS_GROUPS["body_pos"]][3 + 1::3] = 1.0

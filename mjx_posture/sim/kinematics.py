@@ -188,9 +188,10 @@ def kinematics(m: mjx.Model, d: mjx.Data, tree: Tree | None) -> mjx.Data:
     xpos = [jnp.zeros(3, d.qpos.dtype)]
     xquat = [jnp.array([1.0, 0.0, 0.0, 0.0], d.qpos.dtype)]
     xmat = [jnp.eye(3, dtype=d.qpos.dtype)]
+    xrot = [lambda v: v]  # each body's v -> R v, the world's the identity
     anchor, axis = [None] * len(tree.hinge), [None] * len(tree.hinge)
 
-    def rotation(quat):  # v -> R(quat) v
+    def rotation(quat):  # (its matrix or None, v -> R(quat) v)
         if as_dots:
             mat = quat_to_mat(quat)
             return mat, lambda v: mat_vec(mat, v)
@@ -198,8 +199,7 @@ def kinematics(m: mjx.Model, d: mjx.Data, tree: Tree | None) -> mjx.Data:
 
     for b in range(1, len(tree.parent)):
         p = tree.parent[b]
-        pos = xpos[p] + (mat_vec(xmat[p], m.body_pos[b]) if as_dots
-                         else quat_rotate(xquat[p], m.body_pos[b]))
+        pos = xpos[p] + xrot[p](m.body_pos[b])
         quat = quat_mul(xquat[p], m.body_quat[b])
         mat, rotate = rotation(quat)
         for j in tree.body_joints[b]:
@@ -214,6 +214,7 @@ def kinematics(m: mjx.Model, d: mjx.Data, tree: Tree | None) -> mjx.Data:
         xpos.append(pos)
         xquat.append(quat)
         xmat.append(mat)
+        xrot.append(rotate)
     xpos, xquat = jnp.stack(xpos), jnp.stack(xquat)
     xmat = jnp.stack(xmat) if as_dots else quat_to_mat(xquat)
 
