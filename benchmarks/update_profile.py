@@ -86,16 +86,15 @@ def build_update(cfg, batch_size: int, updates: int, variant: str, anchored: boo
     return run, ts, batch
 
 
-def loop_body_ops(fn) -> dict:
-    """Fusions, copies and dots in the compiled update loop's body (the non-entry
-    computation with the most fusions): what one update launches, before the backend's
-    own kernel count (``--trace``)."""
-    import re
+def hlo_kernels(fn, updates: int) -> dict:
+    """Kernels one update launches, counted in ``fn``'s optimised HLO by
+    ``kernel_count.count_hlo`` (loops times their trip counts), before the profiler's own
+    count (``--trace``); on a CPU backend the count is of its HLO, not of GPU kernels."""
+    from kernel_count import count_hlo
 
-    comps = re.split(r"\n(?=\S)", fn.as_text())
-    body = max((c for c in comps if not c.startswith("ENTRY")), key=lambda c: c.count(" fusion("))
-    count = lambda op: len(re.findall(rf"= \S+ {op}\(", body))  # noqa: E731
-    return dict(body_fusions=count("fusion"), body_copies=count("copy"), body_dots=count("dot"))
+    out = count_hlo(fn.as_text())
+    return dict(hlo_kernels_per_update=out["kernels"] / updates,
+                hlo_kernels_by_opcode={k: v / updates for k, v in out["by_opcode"].items()})
 
 
 def time_update(cfg, batch_size, updates, repeats, variant, anchored) -> dict:
@@ -111,7 +110,7 @@ def time_update(cfg, batch_size, updates, repeats, variant, anchored) -> dict:
     t = statistics.median(times)
     return dict(variant=variant, batch_size=batch_size, anchored=anchored, updates=updates,
                 compile_s=compile_s, seconds=t, ms_per_update=1e3 * t / updates,
-                updates_per_s=updates / t, **loop_body_ops(fn))
+                updates_per_s=updates / t, **hlo_kernels(fn, updates))
 
 
 def trace_update(cfg, batch_size, updates, anchored, variant="base") -> dict:
