@@ -30,14 +30,14 @@ def pool(results: Sequence[dict], name: str) -> dict:
     for label, agent in agents[1:]:
         for key in ("horizon", "variant"):
             if agent["meta"].get(key) != ref["meta"].get(key):
-                raise ValueError(f"--pool: {label} has {key} {agent['meta'].get(key)!r}, {ref_label} "
+                raise ValueError(f"{label} has {key} {agent['meta'].get(key)!r}, {ref_label} "
                                  f"{ref['meta'].get(key)!r}; pool evaluations of one recipe on the same tests")
         if _tests(agent) != _tests(ref):
-            raise ValueError(f"--pool: {label} and {ref_label} ran different tests (protocols, conditions, "
+            raise ValueError(f"{label} and {ref_label} ran different tests (protocols, conditions, "
                              "draws per condition or test seeds)")
     seeds = [agent["meta"]["train_seed"] for _, agent in agents]
     if len(set(seeds)) != len(seeds):
-        raise ValueError(f"--pool: training seeds {seeds} repeat; pool one evaluation per training seed")
+        raise ValueError(f"training seeds {seeds} repeat; pool one evaluation per training seed")
     checkpoint = "+".join(sorted({agent["meta"]["checkpoint"] for _, agent in agents}))
     out = {}
     for i, (label, agent) in enumerate(agents):
