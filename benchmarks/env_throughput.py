@@ -170,7 +170,7 @@ def main(argv=None):
 
     ap.add_argument("--rigid-body", choices=RIGID_BODIES, default="auto",
                     help="mjx: the env's rigid_body (mjx: MJX's generic smooth pipeline; "
-                         "auto: mjx on a GPU, tree elsewhere; the JSON names the one that ran)")
+                         "auto: tree; the JSON names the one that ran)")
     ap.add_argument("--obs-estimator", choices=ESTIMATORS, default="none",
                     help="mjx: the env's obs_estimator (kinematic: the pose fitted each step)")
     ap.add_argument("--physics-precision", choices=["highest", "default"], default="highest",

@@ -3,11 +3,10 @@
 # so that a call cut short (each step's own limit, or the call's) keeps what ran:
 #  1. the training chunk at batch 4096 (512 envs, 32 updates per iteration) with flat
 #     updates at bfloat16, the fastest variant: issue 10's >= 1,500 updates/s on one H100;
-#  2. the env on the joint tree with its contractions in elementwise form (90 kernels per
-#     physics step on an H100 by benchmarks/kernel_count.py, MJX's pipeline 220) at 4096
-#     and 16384 envs, then the default pipeline (auto: MJX's on a GPU) at 1024-32768:
-#     issue 9's >= 1M env steps/s at 4096 envs on one H100, and which pipeline `auto`
-#     should pick on a GPU;
+#  2. the env on the default pipeline (auto: the joint tree, its products fused; 826k env
+#     steps/s at 4096 envs on an H200, 2026-12-22) at 1024-32768 envs, then MJX's pipeline
+#     at 4096 and 16384: issue 9's >= 1M env steps/s at 4096 envs on one H100, and whether
+#     the H100 agrees with the H200 on which pipeline `auto` should pick;
 #  3. the env at 4096 and 16384 with the float32 pin removed (--physics-precision
 #     default): what the pin costs, same code, same card;
 #  4. where the fast variant's update goes: the batch fit and the kernel trace;
@@ -20,9 +19,9 @@ T="$T --set ddpg.batch_size=4096 --set ddpg.updates_per_step=32"
 FAST="--set ddpg.flat_updates=true --set network.precision=bfloat16"
 E="benchmarks/env_throughput.py --backend mjx --steps 50 --repeats 2"
 timeout 150 python3 $T $FAST --out $OUT/train_b4096_flat_bf16.json 2>&1 | q
-timeout 100 python3 $E --rigid-body tree --batch 4096 16384 --out $OUT/env_tree.json 2>&1 | q 4
-timeout 150 python3 $E --batch 1024 4096 16384 32768 --out $OUT/env_mjx.json 2>&1 | q 7
-timeout 100 python3 $E --batch 4096 16384 --physics-precision default --out $OUT/env_mjx_unpinned.json 2>&1 | q 4
+timeout 150 python3 $E --batch 1024 4096 16384 32768 --out $OUT/env_tree.json 2>&1 | q 7
+timeout 100 python3 $E --rigid-body mjx --batch 4096 16384 --out $OUT/env_mjx.json 2>&1 | q 4
+timeout 100 python3 $E --batch 4096 16384 --physics-precision default --out $OUT/env_unpinned.json 2>&1 | q 4
 timeout 150 python3 benchmarks/update_profile.py $FAST --batch 4096 1024 16384 --updates 50 --repeats 3 \
   --trace --out $OUT/update_profile_flat_bf16.json 2>&1 | grep -v -i warp \
   | grep -E '^\{"(variant|fit)|_per_update|busy_fraction' | head -20

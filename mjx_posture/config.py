@@ -134,10 +134,10 @@ class EnvConfig:
     # The rigid-body functions under the Hunt-Crossley physics step and the observation:
     # tree = this model's joint tree unrolled (sim/kinematics.py, sim/rigid_body.py; a
     # third to a half of the compile), mjx = MJX's generic smooth pipeline and mjx.jac,
-    # auto = mjx where JAX's default backend is a GPU (on an H200, same call: 2-15 % more
-    # env steps/s at 1024-16384 envs, none at 32768), tree elsewhere (on a CPU MJX's
-    # pipeline compiles 3-4x as long at the same speed). BENCHMARKS.md has both. The
-    # same physics to float32 rounding (tests/test_env.py).
+    # auto = tree on every backend (on a CPU MJX's pipeline compiles 3-4x as long at the
+    # same speed; on an H200, one warm machine, the tree steps 11-26 % faster at
+    # 1024-8192 envs, mjx 6 % faster at 16384). BENCHMARKS.md has both. The same physics
+    # to float32 rounding (tests/test_env.py).
     rigid_body: RigidBody = "auto"
     reward: RewardConfig = RewardConfig()
 

@@ -292,7 +292,7 @@ def test_rigid_body_option_reaches_the_step(env, monkeypatch):
     monkeypatch.setattr(hc, "sphere_forces_and_slopes", contact_spy)
     monkeypatch.setattr(mjx, "kinematics", kinematics_spy)
     s, u = env.reset(jax.random.PRNGKey(0)), jnp.zeros(22)
-    # auto is the tree on a CPU, MJX's functions on a GPU (resolve_rigid_body below).
+    # auto is the tree, on every backend (resolve_rigid_body below).
     for kind, generic in (("tree", False), ("mjx", True), ("auto", False)):
         seen.clear()
         jax.make_jaxpr(make_env(rigid_body=kind)._step)(s, u)
@@ -300,8 +300,7 @@ def test_rigid_body_option_reaches_the_step(env, monkeypatch):
                                            | ({("obs", True)} if generic else set())), (kind, seen)
     with pytest.raises(ConfigError, match=r"rigid_body.*not one of \['auto', 'tree', 'mjx'\]"):
         make_env(rigid_body="brax")
-    assert [physics.resolve_rigid_body("auto", p) for p in ("gpu", "cpu", "tpu")] == ["mjx", "tree", "tree"]
-    assert physics.resolve_rigid_body("tree", "gpu") == "tree"
+    assert [physics.resolve_rigid_body(k) for k in ("auto", "tree", "mjx")] == ["tree", "tree", "mjx"]
     with pytest.raises(ValueError, match=r"rigid_body must be one of \['auto', 'tree', 'mjx'\]"):
         physics.resolve_rigid_body("brax")
 

@@ -128,7 +128,7 @@ def physics_step(m: mjx.Model, info: ModelInfo, p: mus.MuscleParams,
     ``rigid_body`` picks the kinematics, inertia and bias forces and the contact points'
     Jacobians under the Hunt-Crossley step (one of :data:`RIGID_BODIES`, the env's
     ``rigid_body``): the model's joint tree unrolled, MJX's generic functions, or
-    (``auto``) whichever :func:`resolve_rigid_body` picks for JAX's default backend.
+    (``auto``) the one :func:`resolve_rigid_body` picks.
 
     Returns the new (data, muscle state), the tendon forces that acted (N) and the
     (2, 3) ground reaction force on the right and left foot (N, world frame).
@@ -280,15 +280,15 @@ def foot_grf(info: ModelInfo, m: mjx.Model, d: mjx.Data) -> jax.Array:
 RIGID_BODIES = typing.get_args(RigidBody)  # the config's choices, named once
 
 
-def resolve_rigid_body(rigid_body: RigidBody, platform: str | None = None) -> Literal["tree", "mjx"]:
-    """The pipeline ``rigid_body`` stands for: ``auto`` is ``mjx`` on a GPU (faster there,
-    BENCHMARKS.md) and ``tree`` elsewhere (the CPU compiles it 3-4x faster);
-    ``platform`` defaults to JAX's default backend."""
+def resolve_rigid_body(rigid_body: RigidBody) -> Literal["tree", "mjx"]:
+    """The pipeline ``rigid_body`` stands for: ``auto`` is the joint tree on every backend.
+    On a CPU it compiles 3-4x faster than MJX's pipeline at the same speed; on a GPU, with
+    its products traced as fused elementwise forms (:mod:`mjx_posture.sim.contraction`),
+    it steps 11-26 % faster at 1024-8192 envs and 6 % slower at 16384 (an H200, one warm
+    machine, BENCHMARKS.md)."""
     if rigid_body not in RIGID_BODIES:
         raise ValueError(f"rigid_body must be one of {list(RIGID_BODIES)} (got {rigid_body!r})")
-    if rigid_body != "auto":
-        return rigid_body
-    return "mjx" if (platform or jax.default_backend()) == "gpu" else "tree"
+    return "tree" if rigid_body == "auto" else rigid_body
 
 
 def pipeline_tree(info, rigid_body: RigidBody):
