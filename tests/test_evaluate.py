@@ -428,6 +428,15 @@ def test_pool_summarises_separate_runs_as_training_seeds(tmp_path):
         evaluate.main(["--pool", str(paths[0]), str(tmp_path / "other.json"), "--out", str(tmp_path / "y")])
     with pytest.raises(SystemExit, match="two or more evaluated agents"):
         evaluate.main(["--pool", str(paths[0]), "--out", str(tmp_path / "z")])
+    # An older results.json without the variant field pools with one that has it empty.
+    old = json.loads(paths[0].read_text())
+    del old["ppo_actor"]["meta"]["variant"]
+    (tmp_path / "old.json").write_text(json.dumps(old))
+    assert evaluate.main(["--pool", str(tmp_path / "old.json"), str(paths[1]), "--out", str(tmp_path / "v")]) == 0
+    other["ppo_actor_s1"]["meta"]["horizon"] = 30.0
+    (tmp_path / "h30.json").write_text(json.dumps(other))
+    with pytest.raises(SystemExit, match="has horizon 30.0"):
+        evaluate.main(["--pool", str(paths[0]), str(tmp_path / "h30.json"), "--out", str(tmp_path / "u")])
     # --name names a pooled result only; elsewhere it would be silently ignored.
     with pytest.raises(SystemExit):
         evaluate.parse_args(["--run", "runs/x", "--name", "ppo", "--out", str(tmp_path / "w")])
