@@ -225,3 +225,8 @@ def test_shipped_controller_stands_after_every_drop(tmp_path):
     st, broken = ev.standing_times(jax.tree_util.tree_map(lambda x: jnp.asarray(x[0]), actors), None, tests)
     assert np.all(broken == 0)
     np.testing.assert_allclose(st, 3.0, atol=1e-4)
+    # An ES run of two searches (--seeds 2 --seed 7): each keeps its own training seed.
+    two = jax.tree_util.tree_map(lambda x: np.stack([x, x]), params)
+    controllers.save(run / "controller.npz", ctrl, two, generation=1, seeds=np.array([7, 8]))
+    *_, seed, meta = evaluate.load_agent(run, "ignored")
+    assert seed == 7 and meta["train_seeds"] == [7, 8]

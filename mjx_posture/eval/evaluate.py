@@ -189,7 +189,7 @@ def evaluate_run(run: Path, checkpoint: str, protocols, args, label_prefix: str)
               file=sys.stderr, flush=True)
         out[label] = dict(protocols=summarise(tests, st, broken),
                           meta=dict(run=str(run), checkpoint=meta.get("checkpoint", checkpoint),
-                                    train_seed=train_seed,
+                                    train_seed=meta.get("train_seeds", [train_seed] * n_seeds)[s],
                                     seed_index=s, n_seeds=n_seeds, agent=agents[s],
                                     variant=variants[s],
                                     n_tests=len(tests), wall_s=wall,
@@ -244,7 +244,9 @@ def is_ppo_run(run: Path) -> bool:
 def load_agent(run: Path, checkpoint: str):
     """(agent, actor params [seeds, ...], normaliser, env config, training seed, meta) of
     a training run's checkpoint, or of an ES run's controller or a PPO run's policy (one
-    seed, no separate normaliser; ``checkpoint`` is ignored)."""
+    seed, no separate normaliser; ``checkpoint`` is ignored). The training seed is the
+    run's (a training run's seeds are ``fold_in`` of it by their index); an ES run of
+    several searches lists each one's in ``meta["train_seeds"]``."""
     import jax
 
     from mjx_posture.learn import checkpoint as ck
@@ -257,15 +259,18 @@ def load_agent(run: Path, checkpoint: str):
         agent, actors, norm, cfg, meta = pretrained.load(run)
         return agent, actors, norm, cfg.env, cfg.seed, meta
     if is_controller_run(run):
-        ctrl, params, _ = controllers.load(run / "controller.npz")
+        ctrl, params, data = controllers.load(run / "controller.npz")
         es_args = run / "es.json"
         seed = json.loads(es_args.read_text()).get("seed") if es_args.is_file() else None
-        # One seed's W is (22, F); an ES run of several seeds stacks them.
+        meta = {"checkpoint": "controller"}
+        # One seed's W is (22, F); an ES run of several seeds stacks them, and each of its
+        # searches has its own integer seed (--seed, --seed + 1, ...), which the file keeps.
         if np.ndim(params["W"]) == 2:
             params = jax.tree_util.tree_map(lambda x: np.asarray(x)[None], params)
+        elif "seeds" in data:
+            meta["train_seeds"] = [int(x) for x in np.atleast_1d(data["seeds"])]
         # ES trains on the default env (drops aside); each test sets its own scenario.
-        return ctrl, jax.tree_util.tree_map(np.asarray, params), None, \
-            EnvConfig(), seed, {"checkpoint": "controller"}
+        return ctrl, jax.tree_util.tree_map(np.asarray, params), None, EnvConfig(), seed, meta
     if is_ppo_run(run):
         from mjx_posture.learn import ppo
 
