@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import csv
 
+import pytest
+
 from mjx_posture.eval import plots
 from mjx_posture.learn.es import CSV_FIELDS as ES_FIELDS
 from mjx_posture.learn.ppo import CSV_FIELDS as PPO_FIELDS
@@ -33,6 +35,11 @@ def test_learning_curves_are_drawn_from_the_learners_csv_files(tmp_path):
                  [{k: v for k, v in r.items() if k != "seed"} for r in es_rows[:3]])
     assert list(plots._rows_by(old, "seed")) == ["0"]
     assert plots.es_curve(old, tmp_path / "old.png").read_bytes()[:4] == PNG
+    # Runs of one recipe drawn together; the old file's seed comes from its es.json.
+    (tmp_path / "es.json").write_text('{"seed": 4}')
+    assert plots.es_curve([old, es_csv], tmp_path / "both.png").read_bytes()[:4] == PNG
+    with pytest.raises(ValueError, match="seed 5 is in two"):
+        plots.es_curve([es_csv, es_csv], tmp_path / "twice.png")
     metrics = [dict(chunk=c, seed=s, stage="a" if c < 3 else "b", env_steps=100 * c,
                     standing_time_mean="" if c == 1 else 1.0 + 0.1 * c)
                for c in (1, 2, 3, 4) for s in (0, 1)]

@@ -171,12 +171,23 @@ def _save_curve(plt, fig, ax, out: Path, xlabel: str, ylabel: str, title: str, l
     return Path(out)
 
 
-def es_curve(csv_path: Path, out: Path, title: str = "") -> Path:
+def es_curve(csv_path, out: Path, title: str = "") -> Path:
     """Fitness of the population (mean, best member) and of the mean controller, and the
     episode horizon, against wall-clock time (``es.csv`` of :mod:`mjx_posture.learn.es`); one
-    set of lines per seed of a ``--seeds`` run (the mean controller's line labelled)."""
+    set of lines per seed of a ``--seeds`` run (the mean controller's line labelled).
+    ``csv_path`` may be a list, runs of one recipe with other seeds: their seeds are
+    drawn together (a file from before ``--seeds``, without the column, takes its seed
+    from the ``es.json`` beside it)."""
     plt = _plt()
-    by_seed = _rows_by(csv_path, "seed")
+    paths = [Path(csv_path)] if isinstance(csv_path, (str, Path)) else [Path(p) for p in csv_path]
+    by_seed: dict = {}
+    for path in paths:
+        for seed, rows in _rows_by(path, "seed").items():
+            if "seed" not in rows[0] and (path.parent / "es.json").is_file():
+                seed = str(json.loads((path.parent / "es.json").read_text()).get("seed", seed))
+            if seed in by_seed:
+                raise ValueError(f"es_curve: seed {seed} is in two of {[str(p) for p in paths]}")
+            by_seed[seed] = rows
     fig, ax = plt.subplots(figsize=(7, 3.6))
     for i, (seed, rows) in enumerate(by_seed.items()):
         t = np.cumsum([float(r["wall_s"]) for r in rows])
