@@ -160,8 +160,8 @@ def test_contraction_form_is_checked_and_restored():
         with ct.contractions("dots"):
             pass
     with ct.contractions("unrolled"):
-        assert ct._traced_form() == "unrolled"
-    assert ct._traced_form() == "einsum"  # auto, on this CPU
+        assert ct.traced_form() == "unrolled"
+    assert ct.traced_form() == "einsum"  # auto, on this CPU
 
 
 def test_contact_jacobians_are_the_tree_ones(model):

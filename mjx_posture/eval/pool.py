@@ -28,12 +28,12 @@ def pool(results: Sequence[dict], name: str) -> dict:
         raise ValueError(f"--pool needs two or more evaluated agents (training seeds); got {len(agents)}")
     ref_label, ref = agents[0]
     # No variant reads "" in a current results.json and is absent from older ones.
-    meta = lambda agent, key: agent["meta"].get(key) or None  # noqa: E731
+    field = lambda agent, key: agent["meta"].get(key) or None  # noqa: E731
     for label, agent in agents[1:]:
         for key in ("horizon", "variant"):
-            if meta(agent, key) != meta(ref, key):
-                raise ValueError(f"{label} has {key} {meta(agent, key)!r}, {ref_label} "
-                                 f"{meta(ref, key)!r}; pool evaluations of one recipe on the same tests")
+            if field(agent, key) != field(ref, key):
+                raise ValueError(f"{label} has {key} {field(agent, key)!r}, {ref_label} "
+                                 f"{field(ref, key)!r}; pool evaluations of one recipe on the same tests")
         if _tests(agent) != _tests(ref):
             raise ValueError(f"{label} and {ref_label} ran different tests (protocols, conditions, "
                              "draws per condition or test seeds)")

@@ -44,10 +44,11 @@ def contractions(form: str):
 def contract(spec, *operands):
     """``einsum(spec, *operands)`` at float32 in the form :func:`contractions` picks at
     trace time: :func:`einsum_highest` (XLA's dot) or :func:`unrolled_contract`."""
-    return (einsum_highest if _traced_form() == "einsum" else unrolled_contract)(spec, *operands)
+    return (einsum_highest if traced_form() == "einsum" else unrolled_contract)(spec, *operands)
 
 
-def _traced_form() -> str:
+def traced_form() -> str:
+    """The form a function traced now gets: ``einsum`` or ``unrolled`` (``auto`` resolved)."""
     return _form if _form != "auto" else ("einsum" if jax.default_backend() == "cpu" else "unrolled")
 
 

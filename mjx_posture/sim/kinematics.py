@@ -35,7 +35,7 @@ import mujoco
 import numpy as np
 from mujoco import mjx
 
-from mjx_posture.sim.contraction import _traced_form, contract, cross
+from mjx_posture.sim.contraction import traced_form, contract, cross
 
 _HINGE, _SLIDE = int(mujoco.mjtJoint.mjJNT_HINGE), int(mujoco.mjtJoint.mjJNT_SLIDE)
 _MINVAL = mujoco.mjMINVAL
@@ -184,7 +184,7 @@ def kinematics(m: mjx.Model, d: mjx.Data, tree: Tree | None) -> mjx.Data:
     # As dots, each rotation's matrix is formed once and reused (the CPU's fastest form);
     # elementwise, the chain carries only quaternions and positions, and the matrices are
     # formed once at the end (fewer values kept between a GPU's kernels).
-    as_dots = _traced_form() == "einsum"
+    as_dots = traced_form() == "einsum"
     xpos = [jnp.zeros(3, d.qpos.dtype)]
     xquat = [jnp.array([1.0, 0.0, 0.0, 0.0], d.qpos.dtype)]
     xmat = [jnp.eye(3, dtype=d.qpos.dtype)]
