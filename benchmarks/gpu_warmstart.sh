@@ -6,8 +6,10 @@
 # CLONE names a run's checkpoint carried in (RUN_DIR:NAME).
 #   [CONFIG=gpu_warmstart_sweep] bash benchmarks/gpu_warmstart.sh RUN_DIR TRAIN_SECONDS [train args, e.g. --seeds 3]
 # EVAL_HORIZON (s, default 60), EVAL_PER (draws per condition, default 4), EVAL_ALSO (the
-# checkpoints evaluated besides latest) and EVAL_TIMEOUT (s, none by default: it keeps a
-# long evaluation inside the call, so that the files still come back) set the evaluation.
+# checkpoints evaluated besides latest), EVAL_CKPTS (all the checkpoints evaluated, latest
+# included or not; "" evaluates none, for a later call's benchmarks/gpu_evaluate.sh),
+# EVAL_PROTOCOLS (default drop) and EVAL_TIMEOUT (s, none by default: it keeps a long
+# evaluation inside the call, so that the files still come back) set the evaluation.
 # latest (with the replay of every seed: GBs) is written only at the end, and stays on
 # the machine: an existing run there is resumed.
 RUN=${1:-runs/ws_gpu}; BUDGET=${2:-300}; shift 2
@@ -26,15 +28,23 @@ for seed in sorted({r["seed"] for r in rows}, key=int):  # ~12 rows per agent, i
               r["standing_time_mean"][:6], r["episode_return_mean"][:7], r["q_mean"][:7],
               r["mc_return_mean"][:7], r["q_start_mean"][:7], r["critic_loss"][:7], r["wall_s"])
 P
-for ck in latest ${EVAL_ALSO-finetune_best_median10}; do
+P=${EVAL_PROTOCOLS:-drop}
+for ck in ${EVAL_CKPTS-latest ${EVAL_ALSO-finetune_best_median10}}; do
   [ -d "$RUN/checkpoints/$ck" ] || continue
-  ${EVAL_TIMEOUT:+timeout $EVAL_TIMEOUT} python3 -m mjx_posture.evaluate --run "$RUN" --checkpoint $ck --protocol drop --horizon ${EVAL_HORIZON:-60} \
-    --per-condition ${EVAL_PER:-4} --block 512 --no-figures --out "$RUN/eval_drop${EVAL_HORIZON:-60}_$ck" 2>&1 | grep -v -i warp | tail -8
+  ${EVAL_TIMEOUT:+timeout $EVAL_TIMEOUT} python3 -m mjx_posture.evaluate --run "$RUN" --checkpoint $ck --protocol $P --horizon ${EVAL_HORIZON:-60} \
+    --per-condition ${EVAL_PER:-4} --block 512 --no-figures --out "$RUN/eval_${P//,/_}${EVAL_HORIZON:-60}_$ck" 2>&1 | grep -v -i warp | tail -8
 done
-# Files come back at most 16 MiB each: the run's record in one, each kept checkpoint in
-# its own (latest, with the replay, stays on the machine).
+# Files come back at most 16 MiB each, 8 in all: the run's record in one, each kept
+# checkpoint in its own (latest, with the replay, stays on the machine). With CKPTS_BACK
+# (names), only those come back, in one archive cut into 15 MiB parts (five seeds'
+# actors are ~20 MB a checkpoint): cat ckpts.tgz.part_* | tar xz.
 tar czf $OUT/$(basename $RUN).tgz --exclude="$RUN/checkpoints" "$RUN"
-for c in "$RUN"/checkpoints/*; do
-  [ "$(basename "$c")" = latest ] || tar czf "$OUT/ckpt_$(basename "$c").tgz" "$c"
-done
+if [ -n "${CKPTS_BACK-}" ]; then
+  tar cz $(for c in $CKPTS_BACK; do [ -d "$RUN/checkpoints/$c" ] && echo "$RUN/checkpoints/$c"; done) \
+    | split -b 15M - "$OUT/ckpts.tgz.part_"
+else
+  for c in "$RUN"/checkpoints/*; do
+    [ "$(basename "$c")" = latest ] || tar czf "$OUT/ckpt_$(basename "$c").tgz" "$c"
+  done
+fi
 ls -la $OUT

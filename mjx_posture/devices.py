@@ -1,5 +1,6 @@
-"""Devices: host-device setup for CPUs, and the one 1-D mesh (axis ``"dev"``) every
-sharded computation here uses (training, evaluation, the benchmarks).
+"""Devices: host-device setup for CPUs, the persistent compilation cache, and the one
+1-D mesh (axis ``"dev"``) every sharded computation here uses (training, evaluation, the
+benchmarks).
 
 On a CPU, ``--devices N`` (N > 1) must split the host into N XLA devices before JAX
 initialises (:func:`setup_host_devices`); entry points call it first thing.
@@ -20,6 +21,21 @@ def setup_host_devices(n: int | None) -> None:
     flags = os.environ.get("XLA_FLAGS", "")
     if n and n > 1 and "xla_force_host_platform_device_count" not in flags:
         os.environ["XLA_FLAGS"] = f"{flags} --xla_force_host_platform_device_count={n}".strip()
+
+
+def enable_compile_cache() -> None:
+    """Keep compiled programs on disk (``$MJX_POSTURE_CACHE/xla``, default
+    ``~/.cache/mjx_posture/xla``), so that a second process with the same program skips
+    its compile: on a GPU the training chunk and the evaluation's rollout take a minute or
+    more each, which a short command would otherwise pay again at every call."""
+    from pathlib import Path
+
+    import jax
+
+    cache = Path(os.environ.get("MJX_POSTURE_CACHE", Path.home() / ".cache" / "mjx_posture")) / "xla"
+    cache.mkdir(parents=True, exist_ok=True)
+    jax.config.update("jax_compilation_cache_dir", str(cache))
+    jax.config.update("jax_persistent_cache_min_compile_time_secs", 1.0)
 
 
 def mesh(devices: int, **split: int):

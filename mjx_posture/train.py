@@ -35,7 +35,6 @@ The code: :mod:`mjx_posture.learn.learner` (the compiled chunk), :mod:`mjx_postu
 from __future__ import annotations
 
 import argparse
-import os
 import sys
 from pathlib import Path
 
@@ -114,10 +113,9 @@ def setup_jax(cfg, compile_cache: bool):
 
     jax.config.update("jax_default_matmul_precision", cfg.matmul_precision)
     if compile_cache:
-        cache = Path(os.environ.get("MJX_POSTURE_CACHE", Path.home() / ".cache" / "mjx_posture")) / "xla"
-        cache.mkdir(parents=True, exist_ok=True)
-        jax.config.update("jax_compilation_cache_dir", str(cache))
-        jax.config.update("jax_persistent_cache_min_compile_time_secs", 1.0)
+        from mjx_posture.devices import enable_compile_cache
+
+        enable_compile_cache()
 
 
 def main(argv=None):

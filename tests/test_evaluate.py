@@ -175,7 +175,8 @@ def test_seed_batched_evaluation_matches_the_per_seed_loop(const_evaluator):
 
 def test_evaluate_run_batches_seeds_on_request(const_evaluator, monkeypatch, capsys):
     """``--batch-seeds on`` gives the per-seed loop's results, labels and skipped seeds,
-    and says so in each seed's meta; ``auto`` batches on a GPU only."""
+    and says so in each seed's meta; ``auto`` batches on a GPU only. (And the CLI refuses
+    a negative ``--episode-seconds``.)"""
     from mjx_posture.config import EnvConfig
     from mjx_posture.eval import evaluate
 
@@ -186,6 +187,9 @@ def test_evaluate_run_batches_seeds_on_request(const_evaluator, monkeypatch, cap
     with pytest.raises(SystemExit):
         evaluate.parse_args(["--run", "r", "--out", "o", "--batch-seeds", "yes"])
     assert capsys.readouterr().err.count("invalid choice: 'yes'") == 1
+    with pytest.raises(SystemExit):
+        evaluate.parse_args(["--run", "r", "--out", "o", "--episode-seconds", "-1"])
+    assert "--episode-seconds -1: must be >= 0 (0: no example episode)" in capsys.readouterr().err
 
     # A 3-seed ES-style run whose seed 1 recorded no checkpoint value, through the module's
     # evaluator (tracing its programs again would cost more than the rollouts) and with

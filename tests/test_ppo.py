@@ -41,12 +41,14 @@ def test_ppo_trains_saves_and_evaluates(tmp_path):
     with pytest.raises(SystemExit, match="already holds a PPO run"):
         ppo.main(TINY + ["--out", str(out)])
     assert ppo.main(TINY + ["--out", str(out), "--resume"]) == 0  # all steps done: nothing to do
-    # The paper's protocols on the PPO policy, like any agent.
+    # The paper's protocols on the PPO policy, like any agent (--episode-seconds 0: no
+    # example episode recorded, so none is exported).
     assert evaluate.main(["--run", str(out), "--protocol", "drop", "--horizon", "0.2", "--per-condition", "1",
-                          "--seeds", "10638", "--episode-seconds", "0.1", "--no-figures",
+                          "--seeds", "10638", "--episode-seconds", "0", "--no-figures",
                           "--out", str(tmp_path / "eval")]) == 0
     res = json.loads((tmp_path / "eval" / "results.json").read_text())
     assert res["ppo"]["protocols"]["drop"]["n"] == 10 and res["ppo"]["protocols"]["drop"]["nonfinite"] == 0
+    assert not list((tmp_path / "eval").glob("*_episode.*"))
 
 
 def test_a_run_killed_while_brax_evaluated_gets_its_row_on_resume(tmp_path, monkeypatch):

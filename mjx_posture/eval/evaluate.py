@@ -96,8 +96,11 @@ def parse_args(argv=None):
                     help="evaluate a run's training seeds in one compiled batch per block "
                          "(default auto: on a GPU only, see above)")
     ap.add_argument("--episode-seconds", type=float, default=20.0,
-                    help="length of the recorded example episode (figures, video, export)")
+                    help="length of each agent's recorded example episode (figures, export; "
+                         "default 20); 0 records none (on a GPU: one compile and episode less)")
     ap.add_argument("--out", type=Path, required=True, help="output directory")
+    ap.add_argument("--no-compile-cache", action="store_true",
+                    help="do not use the persistent XLA compilation cache (~/.cache/mjx_posture)")
     ap.add_argument("--no-figures", action="store_true")
     ap.add_argument("--strict", action="store_true",
                     help="exit with status 3 if any test ended in a non-finite or implausible state")
@@ -105,6 +108,8 @@ def parse_args(argv=None):
     if args.name is not None and not args.pool:
         ap.error("--name names a --pool result; a --run, --compare or --pretrained agent is "
                  "named after its run directory or checkpoint")
+    if not args.episode_seconds >= 0:
+        ap.error(f"--episode-seconds {args.episode_seconds:g}: must be >= 0 (0: no example episode)")
     return args
 
 
@@ -195,6 +200,8 @@ def evaluate_run(run: Path, checkpoint: str, protocols, args, label_prefix: str)
                                     n_tests=len(tests), wall_s=wall,
                                     device=jax.devices()[0].device_kind, horizon=args.horizon,
                                     **({"batched_seeds": len(seeds)} if batched else {})))
+        if args.episode_seconds <= 0:
+            continue
         sc = Scenario.make(drop_height=0.02, time_limit=args.episode_seconds)
         episodes[label] = record_episode(env, agent, actor, nrm, sc, jax.random.PRNGKey(PAPER_TEST_SEEDS[0]),
                                          int(round(args.episode_seconds / env.dt)))
@@ -337,9 +344,11 @@ def main(argv=None):
     args = parse_args(argv)
     if args.pool:
         return pool_main(args)
-    from mjx_posture.devices import setup_host_devices
+    from mjx_posture.devices import enable_compile_cache, setup_host_devices
 
     setup_host_devices(args.devices)  # --devices N on a CPU: N host devices, before JAX starts
+    if not args.no_compile_cache:  # a later evaluation of the same shapes skips its compile
+        enable_compile_cache()
     from mjx_posture.learn import checkpoint as ck
 
     protocols = protocols_from(args.protocol)
