@@ -7,6 +7,9 @@
 #     bash benchmarks/gpu_evaluate.sh RUN_DIR CHECKPOINT [CHECKPOINT ...]
 # EVAL_TIMEOUT (s, none by default) bounds each checkpoint's evaluation, so that a call
 # keeps time for what follows it; a cut evaluation leaves no results.json.
+# SHIP=NAME:CHECKPOINT:PROTOCOL (one of the checkpoints above) also writes $OUT/NAME.npz,
+# the shipped-agent file of that checkpoint's seed that stood longest on PROTOCOL here
+# (python -m mjx_posture.pretrained --best-in); copy it to mjx_posture/assets/pretrained/.
 RUN=$1; shift
 . benchmarks/gpu_setup.sh || exit
 P=${EVAL_PROTOCOLS:-drop}; H=${EVAL_HORIZON:-60}
@@ -22,3 +25,9 @@ for ck in "$@"; do
   DIRS+=("$D")
 done
 [ ${#DIRS[@]} -gt 0 ] && tar czf "$OUT/eval_$(basename "$RUN")_${P//,/_}${H}.tgz" "${DIRS[@]}"
+if [ -n "${SHIP-}" ]; then
+  IFS=: read -r NAME CK BY <<<"$SHIP"
+  python3 -m mjx_posture.pretrained --from "$RUN:$CK" --name "$NAME" --dir "$OUT" \
+    --best-in "$RUN/eval_${P//,/_}${H}_$CK/results.json" --by "$BY" \
+    --note "${SHIP_NOTE:-$RUN:$CK, evaluated by benchmarks/gpu_evaluate.sh ($P, horizon $H s).}" 2>&1 | grep -v -i warp
+fi

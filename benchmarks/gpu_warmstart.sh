@@ -37,9 +37,12 @@ done
 # Files come back at most 16 MiB each, 8 in all: the run's record in one, each kept
 # checkpoint in its own (latest, with the replay, stays on the machine). With CKPTS_BACK
 # (names), only those come back, in one archive cut into 15 MiB parts (five seeds'
-# actors are ~20 MB a checkpoint): cat ckpts.tgz.part_* | tar xz.
+# actors are ~20 MB a checkpoint): cat ckpts.tgz.part_* | tar xz. CKPTS_BACK=none brings
+# none back: they stay on the warm machine for a later call's gpu_evaluate.sh.
 tar czf $OUT/$(basename $RUN).tgz --exclude="$RUN/checkpoints" "$RUN"
-if [ -n "${CKPTS_BACK-}" ]; then
+if [ "${CKPTS_BACK-}" = none ]; then
+  :
+elif [ -n "${CKPTS_BACK-}" ]; then
   tar cz $(for c in $CKPTS_BACK; do [ -d "$RUN/checkpoints/$c" ] && echo "$RUN/checkpoints/$c"; done) \
     | split -b 15M - "$OUT/ckpts.tgz.part_"
 else

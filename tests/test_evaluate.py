@@ -381,6 +381,25 @@ def test_the_shipped_agent_stands_on_a_fresh_install(tmp_path, capsys):
     assert meta["source_checkpoint"] == "imitation" and "DAgger" in meta["note"]
 
 
+def test_the_passive_body_is_the_reference(tmp_path):
+    # --passive: every excitation 0, no run. The reference row every standing time is read
+    # against: it falls well inside the horizon, on flat ground and on an incline, and no
+    # test of it breaks.
+    from mjx_posture.eval import evaluate
+
+    out = tmp_path / "passive"
+    assert evaluate.main(["--passive", "--protocol", "drop,incline", "--horizon", str(HORIZON),
+                          "--per-condition", "1", "--seeds", "10638", "--block", str(CONST_BLOCK),
+                          "--episode-seconds", "0", "--no-figures", "--strict", "--out", str(out)]) == 0
+    res = json.loads((out / "results.json").read_text())["passive"]
+    for proto in ("drop", "incline"):
+        r = res["protocols"][proto]
+        assert r["max"] < 1.5 and r["nonfinite"] == 0 and r["implausible"] == 0, (proto, r)
+    assert res["meta"]["checkpoint"] == "passive" and res["meta"]["n_tests"] == 10 + 6
+    with pytest.raises(SystemExit):  # one agent source at a time
+        evaluate.parse_args(["--passive", "--pretrained", "--out", str(tmp_path)])
+
+
 def test_shipping_an_agent_keeps_its_parameters_exactly(smoke_run, tmp_path, capsys):
     from mjx_posture.eval import pretrained
 
@@ -397,6 +416,37 @@ def test_shipping_an_agent_keeps_its_parameters_exactly(smoke_run, tmp_path, cap
         pretrained.export(f"{run}:best_median10", "x", seed_index=3, directory=tmp_path)
     assert pretrained.main(["--list"]) == 0
     assert "clone_es: runs/bc2:imitation" in capsys.readouterr().out
+
+
+def test_shipping_the_best_seed_of_an_evaluation(smoke_run, tmp_path, capsys):
+    from mjx_posture.eval import pretrained
+
+    run, _ = smoke_run
+    source = f"{run}:best_median10"
+
+    def result(run, i, mean, broken=0):
+        return dict(meta=dict(run=str(run), checkpoint="best_median10", seed_index=i),
+                    protocols=dict(noise=dict(mean=mean, nonfinite=broken, implausible=0)))
+
+    res = {"s#0": result(run, 0, 2.0), "s#1": result(run, 1, 9.0, broken=1), "s#2": result(run, 2, 5.0),
+           "s#3": result(run, 3, 5.0), "other": result("runs/elsewhere", 0, 99.0)}
+    f = tmp_path / "results.json"
+    f.write_text(json.dumps(res))
+    # Seed 1 stood longest but broke once; 2 and 3 tie, the lower index wins; another run's
+    # agents are not candidates.
+    assert pretrained.best_seed(f, source, "noise") == (2, 5.0)
+    with pytest.raises(ValueError, match=r"--by drop: .* on noise only"):
+        pretrained.best_seed(f, source, "drop")
+    with pytest.raises(ValueError, match="holds no evaluation of it"):
+        pretrained.best_seed(f, f"{run}:refine_best_reward", "noise")
+    f.write_text(json.dumps({"s": result(run, 0, 2.0)}))  # the smoke run has one seed
+    assert pretrained.main(["--from", source, "--name", "best", "--best-in", str(f), "--by", "noise",
+                            "--dir", str(tmp_path)]) == 0
+    assert "(seed index 0)" in capsys.readouterr().out
+    meta = pretrained.load(tmp_path / "best.npz")[-1]
+    assert "best of its seeds on noise" in meta["note"] and meta["seed_index"] == 0
+    with pytest.raises(SystemExit, match="go together"):
+        pretrained.main(["--from", source, "--name", "x", "--by", "noise", "--dir", str(tmp_path)])
 
 
 def test_pool_summarises_separate_runs_as_training_seeds(tmp_path):

@@ -1,6 +1,8 @@
-"""The package's layers import downwards only, and its modules stay small (issue 10)."""
+"""The package's layers import downwards only, and its modules stay small (issue 10).
+The device scripts parse."""
 
 import ast
+import subprocess
 from pathlib import Path
 
 PKG = Path(__file__).resolve().parent.parent / "mjx_posture"
@@ -49,3 +51,12 @@ def test_commands_forward_to_their_layer():
     for name in COMMANDS[:-1]:  # train is the trainer's own command line
         text = (PKG / f"{name}.py").read_text()
         assert 'if __name__ == "__main__":' in text and len(text.splitlines()) < 15, name
+
+
+def test_the_device_scripts_parse():
+    # They run only on a lent card, where a syntax error costs a call of scarce device time.
+    scripts = sorted((PKG.parent / "benchmarks").glob("*.sh"))
+    assert scripts
+    for sh in scripts:
+        r = subprocess.run(["bash", "-n", str(sh)], capture_output=True, text=True)
+        assert r.returncode == 0, f"{sh.name}: {r.stderr}"

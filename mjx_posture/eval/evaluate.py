@@ -4,12 +4,14 @@
         [--protocol all|drop|noise|incline|oblique] [--horizon 600] --out DIR
     python -m mjx_posture.evaluate --compare runs/A runs/B[:CHECKPOINT] ... --out DIR
     python -m mjx_posture.evaluate --pretrained [NAME] ... --out DIR
+    python -m mjx_posture.evaluate --passive ... --out DIR
     python -m mjx_posture.evaluate --pool A/results.json B/results.json [--name NAME] --out DIR
 
 A run is a training run (``mjx_posture.train``), an ES run (``mjx_posture.learn.es``: its
 ``controller.npz``) or a Brax PPO run (``mjx_posture.learn.ppo``: its deterministic policy);
 ``--checkpoint`` applies to training runs only. ``--pretrained`` evaluates an agent shipped
-inside the package (:mod:`mjx_posture.eval.pretrained`), with no run or training needed.
+inside the package (:mod:`mjx_posture.eval.pretrained`), with no run or training needed;
+``--passive``, the reference: the body with every excitation 0 (no controller).
 ``--pool`` runs nothing: it takes earlier evaluations of one recipe's training seeds, each
 its own run (Brax's PPO trains one seed per program), on the same tests, and summarises
 them over seeds like one multi-seed run (:mod:`mjx_posture.eval.pool`).
@@ -58,6 +60,11 @@ import numpy as np
 
 # The library half (the tests, the Evaluator, the summaries) is mjx_posture.eval.trials; all of
 # its names stay importable from here too (mjx_posture.eval.evaluate.Evaluator, ...).
+# Where an agent comes from (a run of any kind, a shipped file, the passive body):
+# mjx_posture.eval.agents, its names importable from here too.
+from mjx_posture.eval.agents import (  # noqa: F401  (describe_agents, is_*_run: re-exported)
+    PASSIVE, agent_variants, agents_from, describe_agents, is_controller_run, is_ppo_run,
+    load_agent)
 from mjx_posture.eval.trials import (  # noqa: F401  (INCLINE_MEANS, NOISE_SIGMAS, TrialSet, trial_key: re-exported)
     INCLINE_MEANS, NOISE_SIGMAS, PAPER_TEST_SEEDS, PROTOCOLS, Evaluator, TrialSet,
     broken_counts, build_trials, default_block, markdown, over_seeds, record_episode, summarise,
@@ -79,6 +86,8 @@ def parse_args(argv=None):
     g.add_argument("--pretrained", nargs="?", const="clone_es", metavar="NAME",
                    help="an agent shipped in the package (default clone_es; python -m "
                         "mjx_posture.eval.pretrained --list)")
+    g.add_argument("--passive", action="store_true",
+                   help="the passive body (every excitation 0): the reference row")
     g.add_argument("--pool", nargs="+", type=Path, metavar="RESULTS_JSON",
                    help="pool earlier evaluations of one recipe's training seeds, on the same "
                         "tests, into one run's over-seeds summary (nothing is run)")
@@ -208,106 +217,6 @@ def evaluate_run(run: Path, checkpoint: str, protocols, args, label_prefix: str)
     return out, episodes
 
 
-def _sweep_config(meta: dict):
-    """The TrainConfig of a checkpoint whose run swept settings, else None."""
-    from mjx_posture import config as cfgmod
-
-    data = meta.get("config")
-    if not isinstance(data, dict) or not data.get("sweep"):
-        return None
-    return cfgmod.from_dict(cfgmod.TrainConfig, {k: v for k, v in data.items() if k not in cfgmod.RETIRED_KEYS})
-
-
-def describe_agents(meta: dict, n: int) -> list[str]:
-    """What each of a checkpoint's ``n`` agents is: a sweep's values and seed index
-    (:func:`mjx_posture.sweep.describe`), else "" (seeds alone are labelled #i)."""
-    from mjx_posture import sweep as sw
-
-    cfg = _sweep_config(meta)
-    return [""] * n if cfg is None else [sw.describe(cfg, i) for i in range(n)]
-
-
-def agent_variants(meta: dict, n: int) -> list[str]:
-    """Each agent's sweep values alone (:func:`mjx_posture.sweep.variant_label`), the key
-    that pools its seeds in ``over_seeds``; "" without a sweep."""
-    from mjx_posture import sweep as sw
-
-    cfg = _sweep_config(meta)
-    return [""] * n if cfg is None else [sw.variant_label(cfg, i) for i in range(n)]
-
-
-def is_controller_run(run: Path) -> bool:
-    """An ES run (:mod:`mjx_posture.learn.es`): a controller.npz and no training config."""
-    return (Path(run) / "controller.npz").is_file() and not (Path(run) / "config.yaml").is_file()
-
-
-def is_ppo_run(run: Path) -> bool:
-    """A Brax PPO run (:mod:`mjx_posture.learn.ppo`)."""
-    from mjx_posture.learn.ppo import PARAMS
-
-    return (Path(run) / PARAMS).is_file() and (Path(run) / "ppo.json").is_file()
-
-
-def load_agent(run: Path, checkpoint: str):
-    """(agent, actor params [seeds, ...], normaliser, env config, training seed, meta) of
-    a training run's checkpoint, or of an ES run's controller or a PPO run's policy (one
-    seed, no separate normaliser; ``checkpoint`` is ignored). The training seed is the
-    run's (a training run's seeds are ``fold_in`` of it by their index); an ES run of
-    several searches lists each one's in ``meta["train_seeds"]``."""
-    import jax
-
-    from mjx_posture.learn import checkpoint as ck
-    from mjx_posture.learn import controllers
-    from mjx_posture.eval import pretrained
-    from mjx_posture.config import EnvConfig
-    from mjx_posture.eval.pretrained import is_pretrained_file
-
-    if is_pretrained_file(run):
-        agent, actors, norm, cfg, meta = pretrained.load(run)
-        return agent, actors, norm, cfg.env, cfg.seed, meta
-    if is_controller_run(run):
-        ctrl, params, data = controllers.load(run / "controller.npz")
-        es_args = run / "es.json"
-        seed = json.loads(es_args.read_text()).get("seed") if es_args.is_file() else None
-        meta = {"checkpoint": "controller"}
-        # One seed's W is (22, F); an ES run of several seeds stacks them, and each of its
-        # searches has its own integer seed (--seed, --seed + 1, ...), which the file keeps.
-        if np.ndim(params["W"]) == 2:
-            params = jax.tree_util.tree_map(lambda x: np.asarray(x)[None], params)
-        elif "seeds" in data:
-            meta["train_seeds"] = [int(x) for x in np.atleast_1d(data["seeds"])]
-        # ES trains on the default env (drops aside); each test sets its own scenario.
-        return ctrl, jax.tree_util.tree_map(np.asarray, params), None, EnvConfig(), seed, meta
-    if is_ppo_run(run):
-        from mjx_posture.learn import ppo
-
-        policy, params, meta = ppo.load_policy(run)
-        env = ppo.env_config(meta["config"])
-        return policy, jax.tree_util.tree_map(lambda x: np.asarray(x)[None], params), None, \
-            env, meta.get("seed"), {"checkpoint": "ppo_params"}
-    agent, actors, norm, cfg, meta = ck.load_policy(run, checkpoint)
-    return agent, actors, norm, cfg.env, cfg.seed, meta
-
-
-def agents_from(runs, default_checkpoint: str):
-    """``RUN`` or ``RUN:CHECKPOINT`` -> [(run, checkpoint, label)]; the label names the
-    checkpoint only where one was given, and must be unique."""
-    agents = []
-    for r in runs:
-        text = str(r)
-        if ":" in text and not Path(text).is_dir():
-            path, name = text.rsplit(":", 1)
-            agents.append((Path(path), name, f"{Path(path).name}:{name}"))
-        else:
-            agents.append((Path(text), default_checkpoint, Path(text).name))
-    labels = [a[2] for a in agents]
-    dup = sorted({x for x in labels if labels.count(x) > 1})
-    if dup:
-        raise SystemExit(f"--compare: {', '.join(dup)} named twice; give each run a distinct "
-                         "directory name or checkpoint (RUN:CHECKPOINT)")
-    return agents
-
-
 def pool_main(args) -> int:
     """``--pool``: earlier results.json files as the training seeds of one run."""
     from mjx_posture.eval.pool import pool
@@ -352,7 +261,9 @@ def main(argv=None):
     from mjx_posture.learn import checkpoint as ck
 
     protocols = protocols_from(args.protocol)
-    if args.pretrained:
+    if args.passive:
+        agents = [(PASSIVE, "passive", "passive")]
+    elif args.pretrained:
         from mjx_posture.eval import pretrained
 
         try:
@@ -364,7 +275,7 @@ def main(argv=None):
     from mjx_posture.eval.pretrained import is_pretrained_file
 
     for r, name, _ in agents:
-        if is_controller_run(r) or is_ppo_run(r) or is_pretrained_file(r):
+        if r == PASSIVE or is_controller_run(r) or is_ppo_run(r) or is_pretrained_file(r):
             continue
         if not (r / "config.yaml").is_file():
             raise SystemExit(f"{r}: not a training run (config.yaml), an ES run (controller.npz) "

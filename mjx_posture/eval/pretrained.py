@@ -4,6 +4,7 @@
     python -m mjx_posture.render --pretrained [NAME] --out standing.mp4
     python -m mjx_posture.pretrained --list
     python -m mjx_posture.pretrained --from RUN[:CHECKPOINT] --name NAME [--seed-index I] --note "..."
+    python -m mjx_posture.pretrained --from RUN:CHECKPOINT --name NAME --best-in EVAL/results.json --by noise
 
 Each agent is one file, ``mjx_posture/assets/pretrained/NAME.npz``: the actor's
 parameters (``actor/<module>/<layer>/<param>``, float32, exactly as trained), the
@@ -24,6 +25,31 @@ import numpy as np
 
 from mjx_posture.learn.shipped import (  # noqa: F401  (re-exported: the agents' files)
     DEFAULT, DIR, _flatten, available, is_pretrained_file, load, path)
+
+
+def best_seed(results_json: Path, source: str, protocol: str) -> tuple[int, float]:
+    """(seed index, mean standing) of the training seed of ``RUN:CHECKPOINT`` that stood
+    longest on average in ``protocol`` of an evaluation's ``results.json`` (ties: the
+    lowest index). A seed with a broken test there is never picked."""
+    run, _, checkpoint = source.partition(":")
+    res = json.loads(Path(results_json).read_text())
+    picks, seen = [], []
+    for label, r in res.items():
+        m = r["meta"]
+        if Path(m["run"]) != Path(run) or m["checkpoint"] != (checkpoint or "best_median10"):
+            continue
+        seen.append(label)
+        if protocol not in r["protocols"]:
+            raise ValueError(f"--by {protocol}: {results_json} evaluated {label} on "
+                             f"{', '.join(r['protocols'])} only")
+        p = r["protocols"][protocol]
+        if p["nonfinite"] == 0 and p["implausible"] == 0:
+            picks.append((-p["mean"], int(m["seed_index"])))
+    if not picks:
+        why = "every seed has a broken test" if seen else "it holds no evaluation of it"
+        raise ValueError(f"--best-in {results_json}: no seed of {source} to pick ({why})")
+    mean, index = min(picks)
+    return index, -mean
 
 
 def export(source: str, name: str, seed_index: int = 0, note: str = "", directory: Path = DIR) -> Path:
@@ -65,13 +91,25 @@ def main(argv=None) -> int:
     ap.add_argument("--from", dest="source", metavar="RUN[:CHECKPOINT]", help="policy checkpoint to ship")
     ap.add_argument("--name", help="the agent's name (its file: assets/pretrained/NAME.npz)")
     ap.add_argument("--seed-index", type=int, default=0)
+    ap.add_argument("--best-in", type=Path, metavar="RESULTS_JSON",
+                    help="instead of --seed-index: the seed that stood longest in this evaluation "
+                         "of the same RUN:CHECKPOINT (python -m mjx_posture.evaluate), on --by")
+    ap.add_argument("--by", metavar="PROTOCOL", help="with --best-in: the protocol whose mean decides")
+    ap.add_argument("--dir", type=Path, default=DIR, help="where the file goes (default: the package's)")
     ap.add_argument("--note", default="", help="what it is, for --list and the reports")
     args = ap.parse_args(argv)
     if args.source:
         if not args.name:
             raise SystemExit("--from needs --name")
+        if (args.best_in is None) != (args.by is None):
+            raise SystemExit("--best-in and --by go together")
         try:
-            print(f"wrote {export(args.source, args.name, args.seed_index, args.note)}")
+            note, index = args.note, args.seed_index
+            if args.best_in is not None:
+                index, mean = best_seed(args.best_in, args.source, args.by)
+                note = (f"{note} " if note else "") + (
+                    f"The best of its seeds on {args.by} in {args.best_in}: {mean:.2f} s mean.")
+            print(f"wrote {export(args.source, args.name, index, note, args.dir)} (seed index {index})")
         except (ValueError, FileNotFoundError) as e:
             raise SystemExit(f"error: {e}") from None
         return 0

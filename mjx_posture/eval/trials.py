@@ -381,6 +381,6 @@ def markdown(results: dict, horizon: float) -> str:
     for a in agents:
         meta = results[a]["meta"]
         lines.append(f"- **{a}**: run `{meta['run']}`, checkpoint `{meta['checkpoint']}`, training seed "
-                     f"{meta['train_seed']}{seed_index(meta)}, {meta['n_tests']} tests, {meta['wall_s']:.1f} s on {meta['device']}")
+                     f"{'-' if meta['train_seed'] is None else meta['train_seed']}{seed_index(meta)}, {meta['n_tests']} tests, {meta['wall_s']:.1f} s on {meta['device']}")
     lines += _over_seeds_lines(results)
     return "\n".join(lines) + "\n"

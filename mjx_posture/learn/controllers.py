@@ -22,7 +22,8 @@ nothing and are left out, and so is the pelvis's absolute position on the ground
 Controllers follow the agent interface that :class:`mjx_posture.eval.trials.Evaluator`
 uses, ``policy(params, norm, obs) -> excitations in [0, 1]`` (``norm`` is ignored), and
 :meth:`LinearFeedback.rollout_fn` gives the ``policy_fn(params, obs, key)`` form of
-:func:`mjx_posture.rollout`. :func:`save` / :func:`load` keep one in an ``.npz``, and
+:func:`mjx_posture.rollout`. :class:`Constant` holds the excitations fixed (all zero: the
+passive body). :func:`save` / :func:`load` keep one in an ``.npz``, and
 :func:`pretrained` loads the one shipped with the package (it stands 360 s on every drop
 test of 0-10 cm; RESULTS.md).
 """
@@ -114,6 +115,23 @@ class LinearFeedback:
 
     def policy(self, params, norm, obs, details: bool = False):
         u = jax.nn.sigmoid(jnp.dot(self.features(obs), params["W"].T, precision=HIGHEST) + params["b"])
+        return (u, {}) if details else u
+
+    def rollout_fn(self):
+        return lambda params, obs, key: self.policy(params, None, obs)
+
+
+class Constant:
+    """Every excitation held at ``params["u"]`` (22,), whatever the body does. With
+    :meth:`passive_params`, all zero: the passive body, the reference row of the paper's
+    standing figures (how long a body stands that no controller drives)."""
+
+    @staticmethod
+    def passive_params() -> dict:
+        return dict(u=jnp.zeros((ACTION_SIZE,), jnp.float32))
+
+    def policy(self, params, norm, obs, details: bool = False):
+        u = jnp.broadcast_to(params["u"], jnp.shape(obs)[:-1] + (ACTION_SIZE,))
         return (u, {}) if details else u
 
     def rollout_fn(self):
