@@ -59,8 +59,9 @@ def is_ppo_run(run: Path) -> bool:
 
 def load_agent(run: Path, checkpoint: str):
     """(agent, actor params [seeds, ...], normaliser, env config, training seed, meta) of
-    a training run's checkpoint, or of an ES run's controller or a PPO run's policy (one
-    seed, no separate normaliser; ``checkpoint`` is ignored). The training seed is the
+    a training run's checkpoint, or of a shipped agent's file, an ES run's controller, a
+    PPO run's policy or :data:`PASSIVE` (one seed; no separate normaliser but the shipped
+    agent's; ``checkpoint`` is ignored). The training seed is the
     run's (a training run's seeds are ``fold_in`` of it by their index); an ES run of
     several searches lists each one's in ``meta["train_seeds"]``."""
     import jax
