@@ -13,10 +13,11 @@
 RUN=$1; shift
 . benchmarks/gpu_setup.sh || exit
 P=${EVAL_PROTOCOLS:-drop}; H=${EVAL_HORIZON:-60}
+out_of() { echo "$RUN/eval_${P//,/_}${H}_$1"; }  # a checkpoint's evaluation folder
 DIRS=()
 for ck in "$@"; do
   [ -d "$RUN/checkpoints/$ck" ] || { echo "no checkpoint $RUN/checkpoints/$ck"; continue; }
-  D="$RUN/eval_${P//,/_}${H}_$ck"
+  D=$(out_of "$ck")
   T0=$SECONDS
   ${EVAL_TIMEOUT:+timeout $EVAL_TIMEOUT} python3 -m mjx_posture.evaluate --run "$RUN" --checkpoint $ck \
     --protocol $P --horizon $H --per-condition ${EVAL_PER:-1} --block 512 --no-figures --episode-seconds 0 --out "$D" 2>&1 \
@@ -28,6 +29,6 @@ done
 if [ -n "${SHIP-}" ]; then
   IFS=: read -r NAME CK BY <<<"$SHIP"
   python3 -m mjx_posture.pretrained --from "$RUN:$CK" --name "$NAME" --dir "$OUT" \
-    --best-in "$RUN/eval_${P//,/_}${H}_$CK/results.json" --by "$BY" \
+    --best-in "$(out_of "$CK")/results.json" --by "$BY" \
     --note "${SHIP_NOTE:-$RUN:$CK, evaluated by benchmarks/gpu_evaluate.sh ($P, horizon $H s).}" 2>&1 | grep -v -i warp
 fi

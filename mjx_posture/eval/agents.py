@@ -17,6 +17,13 @@ import numpy as np
 PASSIVE = Path("<passive body>")  # --passive's agent; never a directory a user names
 
 
+def _one_seed(tree):
+    """One agent's parameters as a run's stack of one training seed."""
+    import jax
+
+    return jax.tree_util.tree_map(lambda x: np.asarray(x)[None], tree)
+
+
 def _sweep_config(meta: dict):
     """The TrainConfig of a checkpoint whose run swept settings, else None."""
     from mjx_posture import config as cfgmod
@@ -57,6 +64,14 @@ def is_ppo_run(run: Path) -> bool:
     return (Path(run) / PARAMS).is_file() and (Path(run) / "ppo.json").is_file()
 
 
+def is_training_run(run: Path) -> bool:
+    """Whether ``run`` names a training run, whose checkpoints ``--checkpoint`` picks from
+    (every other source is one agent, :func:`load_agent`)."""
+    from mjx_posture.eval.pretrained import is_pretrained_file
+
+    return not (run == PASSIVE or is_pretrained_file(run) or is_controller_run(run) or is_ppo_run(run))
+
+
 def load_agent(run: Path, checkpoint: str):
     """(agent, actor params [seeds, ...], normaliser, env config, training seed, meta) of
     a training run's checkpoint, or of a shipped agent's file, an ES run's controller, a
@@ -73,8 +88,8 @@ def load_agent(run: Path, checkpoint: str):
     from mjx_posture.eval.pretrained import is_pretrained_file
 
     if run == PASSIVE:  # one "seed" of all-zero excitations on the default env
-        params = jax.tree_util.tree_map(lambda x: np.asarray(x)[None], controllers.Constant.passive_params())
-        return controllers.Constant(), params, None, EnvConfig(), None, {"checkpoint": "passive"}
+        return (controllers.Constant(), _one_seed(controllers.Constant.passive_params()), None,
+                EnvConfig(), None, {"checkpoint": "passive"})
     if is_pretrained_file(run):
         agent, actors, norm, cfg, meta = pretrained.load(run)
         return agent, actors, norm, cfg.env, cfg.seed, meta
@@ -86,7 +101,7 @@ def load_agent(run: Path, checkpoint: str):
         # One seed's W is (22, F); an ES run of several seeds stacks them, and each of its
         # searches has its own integer seed (--seed, --seed + 1, ...), which the file keeps.
         if np.ndim(params["W"]) == 2:
-            params = jax.tree_util.tree_map(lambda x: np.asarray(x)[None], params)
+            params = _one_seed(params)
         elif "seeds" in data:
             meta["train_seeds"] = [int(x) for x in np.atleast_1d(data["seeds"])]
         # ES trains on the default env (drops aside); each test sets its own scenario.
@@ -96,8 +111,7 @@ def load_agent(run: Path, checkpoint: str):
 
         policy, params, meta = ppo.load_policy(run)
         env = ppo.env_config(meta["config"])
-        return policy, jax.tree_util.tree_map(lambda x: np.asarray(x)[None], params), None, \
-            env, meta.get("seed"), {"checkpoint": "ppo_params"}
+        return policy, _one_seed(params), None, env, meta.get("seed"), {"checkpoint": "ppo_params"}
     agent, actors, norm, cfg, meta = ck.load_policy(run, checkpoint)
     return agent, actors, norm, cfg.env, cfg.seed, meta
 

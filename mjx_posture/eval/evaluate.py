@@ -64,7 +64,7 @@ import numpy as np
 # mjx_posture.eval.agents, its names importable from here too.
 from mjx_posture.eval.agents import (  # noqa: F401  (describe_agents, is_*_run: re-exported)
     PASSIVE, agent_variants, agents_from, describe_agents, is_controller_run, is_ppo_run,
-    load_agent)
+    is_training_run, load_agent)
 from mjx_posture.eval.trials import (  # noqa: F401  (INCLINE_MEANS, NOISE_SIGMAS, TrialSet, trial_key: re-exported)
     INCLINE_MEANS, NOISE_SIGMAS, PAPER_TEST_SEEDS, PROTOCOLS, Evaluator, TrialSet,
     broken_counts, build_trials, default_block, markdown, over_seeds, record_episode, summarise,
@@ -272,10 +272,8 @@ def main(argv=None):
             raise SystemExit(f"--pretrained: {e}") from None
     else:
         agents = agents_from([args.run] if args.run else args.compare, args.checkpoint)
-    from mjx_posture.eval.pretrained import is_pretrained_file
-
     for r, name, _ in agents:
-        if r == PASSIVE or is_controller_run(r) or is_ppo_run(r) or is_pretrained_file(r):
+        if not is_training_run(r):
             continue
         if not (r / "config.yaml").is_file():
             raise SystemExit(f"{r}: not a training run (config.yaml), an ES run (controller.npz) "

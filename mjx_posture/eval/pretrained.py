@@ -27,16 +27,22 @@ from mjx_posture.learn.shipped import (  # noqa: F401  (re-exported: the agents'
     DEFAULT, DIR, _flatten, available, is_pretrained_file, load, path)
 
 
+def _source(source: str) -> tuple[str, str]:
+    """``RUN[:CHECKPOINT]`` -> (run, checkpoint), the checkpoint best_median10 by default."""
+    run, _, checkpoint = source.partition(":")
+    return run, checkpoint or "best_median10"
+
+
 def best_seed(results_json: Path, source: str, protocol: str) -> tuple[int, float]:
     """(seed index, mean standing) of the training seed of ``RUN:CHECKPOINT`` that stood
     longest on average in ``protocol`` of an evaluation's ``results.json`` (ties: the
     lowest index). A seed with a broken test there is never picked."""
-    run, _, checkpoint = source.partition(":")
+    run, checkpoint = _source(source)
     res = json.loads(Path(results_json).read_text())
     picks, seen = [], []
     for label, r in res.items():
         m = r["meta"]
-        if Path(m["run"]) != Path(run) or m["checkpoint"] != (checkpoint or "best_median10"):
+        if Path(m["run"]) != Path(run) or m["checkpoint"] != checkpoint:
             continue
         seen.append(label)
         if protocol not in r["protocols"]:
@@ -60,8 +66,7 @@ def export(source: str, name: str, seed_index: int = 0, note: str = "", director
     from mjx_posture.learn import checkpoint as ck
     from mjx_posture import config as cfgmod
 
-    run, _, checkpoint = source.partition(":")
-    checkpoint = checkpoint or "best_median10"
+    run, checkpoint = _source(source)
     _, actors, norm, cfg, meta = ck.load_policy(Path(run), checkpoint)
     n = jax.tree_util.tree_leaves(actors)[0].shape[0]
     if not 0 <= seed_index < n:
