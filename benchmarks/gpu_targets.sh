@@ -13,11 +13,7 @@
 #  5. the training chunk at the defaults (per-leaf updates, float32 networks).
 # Repo root, cp312 wheels in .whl/, OUT set.
 . benchmarks/gpu_setup.sh || exit
-q() { grep -v -i warp | tail -${1:-1}; }
-T="benchmarks/train_throughput.py --config configs/iterative.yaml --chunk-steps 10 --repeats 2 --envs 512"
-T="$T --set ddpg.batch_size=4096 --set ddpg.updates_per_step=32"
-FAST="--set ddpg.flat_updates=true --set network.precision=bfloat16"
-E="benchmarks/env_throughput.py --backend mjx --steps 50 --repeats 2"
+. benchmarks/gpu_throughput_commands.sh
 timeout 150 python3 $T $FAST --out $OUT/train_b4096_flat_bf16.json 2>&1 | q
 timeout 150 python3 $E --batch 1024 4096 16384 32768 --out $OUT/env_tree.json 2>&1 | q 7
 timeout 100 python3 $E --rigid-body mjx --batch 4096 16384 --out $OUT/env_mjx.json 2>&1 | q 4
