@@ -4,7 +4,10 @@
 # benchmarks as benchmarks/gpu_targets.sh (the env at 4096 envs, the fast update
 # variant's chunk) under XLA_FLAGS variants, the default first, each in its own process
 # (the flags are read once per process), each row's JSON in $OUT/<variant>_{env,train}.json.
-# A variant XLA refuses fails its row only. Repo root, cp312 wheels in .whl/, OUT set.
+# A variant XLA refuses fails its row only. On a fresh machine the first row also pays the
+# cold start (2026-12-23, an H200: the default rows ran past 90 and 105 s), so keep the
+# limits (ENV_TIMEOUT, TRAIN_TIMEOUT) at their defaults there. Repo root, cp312 wheels in
+# .whl/, OUT set.
 #   bash benchmarks/gpu_xla_flags.sh [VARIANT ...]     (default: all of them, in order)
 declare -A FLAGS=(
   [default]=""
