@@ -17,10 +17,23 @@ AXIS = "dev"
 
 def setup_host_devices(n: int | None) -> None:
     """Let ``--devices N`` work on a CPU: expose N host devices to XLA (each then runs on
-    its own thread). Must run before JAX initialises; an explicit setting wins."""
+    its own thread), and give XLA's intra-op thread pool N threads more than the cores
+    (``NPROC``, which XLA's CPU client reads for the pool's size). Must run before JAX
+    initialises; an explicit setting of either wins.
+
+    Why the pool grows: jaxlib's batched LAPACK kernels (the step matrix's Cholesky on a
+    CPU, the fitted pose's solve) run on a pool thread and fan their batch out into that
+    same pool, blocking until it is done. With one device the other threads take the
+    work. With N devices each may block one thread at once, and on the 2-core CPU (a
+    2-thread pool) two devices blocked both: the run stalled for good, every thread idle
+    (native stacks: ``jax::ParallelBatchMap`` in ``lapack_strsm_ffi`` on both
+    ``tf_XLAEigen`` threads; 2026-12-24). N threads more always leave one free.
+    """
     flags = os.environ.get("XLA_FLAGS", "")
     if n and n > 1 and "xla_force_host_platform_device_count" not in flags:
         os.environ["XLA_FLAGS"] = f"{flags} --xla_force_host_platform_device_count={n}".strip()
+    if n and n > 1 and "NPROC" not in os.environ:
+        os.environ["NPROC"] = str((os.cpu_count() or 1) + n)
 
 
 def enable_compile_cache() -> None:
@@ -64,9 +77,8 @@ def mesh(devices: int, **split: int):
 def default_count(**split: int) -> int:
     """Accelerators: as many local ones as divide every size in ``split``. CPUs: 1.
 
-    CPU "devices" are opt-in (``--devices``): XLA's CPU runtime (jaxlib 0.10) can hang
-    with several host devices and large per-device batches (seen at >= 256 envs per
-    device on 2 cores).
+    CPU "devices" are opt-in (``--devices``): they split the host's cores, which pays
+    only with batches large enough for every device (BENCHMARKS.md).
     """
     import jax
 

@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import dataclasses
 import json
-import types
 
 import jax
 import jax.numpy as jnp
@@ -146,10 +145,6 @@ def test_sharded_evaluation_matches(const_evaluator):
     np.testing.assert_allclose(four, one, atol=0.0101)  # at most one control step apart
     with pytest.raises(ValueError, match="--devices 4: --block 6 cannot be split evenly over 4 devices"):
         Evaluator(env, agent, horizon=HORIZON, block=6, devices=4)
-    # The fitted pose over several CPU devices stalls (RESULTS.md): refused by name, not hung.
-    kin = types.SimpleNamespace(config=dataclasses.replace(env.config, obs_estimator="kinematic"))
-    with pytest.raises(ValueError, match="--devices 4: env.obs_estimator 'kinematic' is not supported"):
-        Evaluator(kin, agent, horizon=HORIZON, block=4, devices=4)
 
 
 def const_seeds(ev, us) -> dict:

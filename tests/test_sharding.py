@@ -123,3 +123,48 @@ def test_evaluate_sets_up_cpu_devices_before_jax_starts(tmp_path):
                          timeout=300)
     assert out.returncode == 0, out.stderr
     assert out.stdout.split()[-2:] == ["2", "cpu"], out.stdout
+
+
+# Batched LAPACK solves (the fitted pose's, the step matrix's Cholesky on a CPU) split
+# over 2 host devices, big enough batches for jaxlib to fan each out into XLA's intra-op
+# pool: with the pool as large as the cores (2 here) both devices blocked its threads and
+# the run stalled for good (devices.setup_host_devices).
+_LAPACK_OVER_DEVICES = """
+from mjx_posture import devices
+devices.setup_host_devices(2)
+import jax, jax.numpy as jnp
+from jax.sharding import NamedSharding, PartitionSpec as P
+from mjx_posture.sim import physics
+
+def loop(a, b):
+    def body(c):
+        x, i = c
+        m = a + 0.01 * jnp.abs(x[..., :1, :1])  # changes every pass: nothing is hoisted
+        x = 0.5 * x + 0.5 * jnp.linalg.solve(m, b)
+        y = jax.vmap(physics.library_spd_solve)(m, x[..., 0])
+        return x.at[..., 0].add(y), i + 1
+    return jax.lax.while_loop(lambda c: c[1] < 100, body, (b, 0))[0]
+
+split = NamedSharding(devices.mesh(2), P(devices.AXIS))
+run = jax.jit(loop, in_shardings=(split, split), out_shardings=split)
+k = jax.random.split(jax.random.PRNGKey(0))
+a = jax.random.normal(k[0], (256, 14, 14))
+a = a @ jnp.swapaxes(a, 1, 2) + 14.0 * jnp.eye(14)
+b = jax.random.normal(k[1], (256, 14, 89))
+for _ in range(10):  # the old pool stalled within these, every try
+    out = run(a, b)
+print(bool(jnp.all(jnp.isfinite(out))), __import__("os").environ["NPROC"])
+"""
+
+
+def test_batched_lapack_over_cpu_devices_does_not_stall():
+    import os
+    import subprocess
+    import sys
+
+    env = {k: v for k, v in os.environ.items() if k not in ("XLA_FLAGS", "NPROC")}
+    env["JAX_PLATFORMS"] = "cpu"
+    out = subprocess.run([sys.executable, "-c", _LAPACK_OVER_DEVICES], env=env,
+                         capture_output=True, text=True, timeout=240)
+    assert out.returncode == 0, out.stderr
+    assert out.stdout.split()[-2:] == ["True", str((os.cpu_count() or 1) + 2)], out.stdout

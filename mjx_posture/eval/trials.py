@@ -114,12 +114,6 @@ class Evaluator:
         from mjx_posture.sim.scenario import Scenario
 
         block = block or default_block()
-        if devices > 1 and env.config.obs_estimator == "kinematic" and jax.default_backend() == "cpu":
-            # Seen on the 2-core CPU (2026-12-23): blocks of 26 split over 2 host devices
-            # stall for good, idle, where blocks of 10 and the raw observation run. Refused
-            # until the cause is found, rather than left to hang.
-            raise ValueError(f"--devices {devices}: env.obs_estimator 'kinematic' is not supported "
-                             "over several CPU devices (the split rollout stalls); use --devices 1")
         mesh = dv.mesh(devices, **{"--block": block})
         self.env, self.agent, self.horizon, self.block = env, agent, horizon, block
         max_steps = int(round(horizon / env.dt))
