@@ -27,13 +27,22 @@ def setup_host_devices(n: int | None) -> None:
     work. With N devices each may block one thread at once, and on the 2-core CPU (a
     2-thread pool) two devices blocked both: the run stalled for good, every thread idle
     (native stacks: ``jax::ParallelBatchMap`` in ``lapack_strsm_ffi`` on both
-    ``tf_XLAEigen`` threads; 2026-12-24). N threads more always leave one free.
+    ``tf_XLAEigen`` threads; 2026-12-24). With N threads more, the cores' worth stay free
+    while each device blocks one (a device's solves run one after another).
     """
     flags = os.environ.get("XLA_FLAGS", "")
     if n and n > 1 and "xla_force_host_platform_device_count" not in flags:
         os.environ["XLA_FLAGS"] = f"{flags} --xla_force_host_platform_device_count={n}".strip()
     if n and n > 1 and "NPROC" not in os.environ:
-        os.environ["NPROC"] = str((os.cpu_count() or 1) + n)
+        os.environ["NPROC"] = str(host_cores() + n)
+
+
+def host_cores() -> int:
+    """The cores this process may run on: what XLA sizes its pool by when NPROC is unset."""
+    try:
+        return len(os.sched_getaffinity(0))
+    except AttributeError:  # not on Linux
+        return os.cpu_count() or 1
 
 
 def enable_compile_cache() -> None:

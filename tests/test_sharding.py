@@ -167,4 +167,6 @@ def test_batched_lapack_over_cpu_devices_does_not_stall():
     out = subprocess.run([sys.executable, "-c", _LAPACK_OVER_DEVICES], env=env,
                          capture_output=True, text=True, timeout=240)
     assert out.returncode == 0, out.stderr
-    assert out.stdout.split()[-2:] == ["True", str((os.cpu_count() or 1) + 2)], out.stdout
+    from mjx_posture.devices import host_cores
+
+    assert out.stdout.split()[-2:] == ["True", str(host_cores() + 2)], out.stdout
