@@ -108,7 +108,9 @@ def test_window_loss_is_the_discounted_return_plus_bootstraps():
                 k, acc = 0, 0.0
         total += acc + cfg.gamma ** k * v_end[n]
     np.testing.assert_allclose(float(loss), -total / (cfg.envs * cfg.horizon), rtol=1e-5)
-    np.testing.assert_allclose(np.asarray(rec["reward"]), np.stack(r), rtol=1e-6)
+    # Rewards are O(1): one float32 ULP of 1 (the window and the step-by-step loop are two
+    # programs, and on an AMD EPYC one reward near 0 came out 1.2e-7 apart).
+    np.testing.assert_allclose(np.asarray(rec["reward"]), np.stack(r), rtol=1e-6, atol=2.4e-7)
 
 
 def test_a_broken_window_updates_neither_actor_nor_normaliser():
