@@ -30,11 +30,12 @@ def setup_host_devices(n: int | None) -> None:
     ``tf_XLAEigen`` threads; 2026-12-24). With N threads more, the cores' worth stay free
     while each device blocks one (a device's solves run one after another).
     """
+    if not n or n <= 1:
+        return
     flags = os.environ.get("XLA_FLAGS", "")
-    if n and n > 1 and "xla_force_host_platform_device_count" not in flags:
+    if "xla_force_host_platform_device_count" not in flags:
         os.environ["XLA_FLAGS"] = f"{flags} --xla_force_host_platform_device_count={n}".strip()
-    if n and n > 1 and "NPROC" not in os.environ:
-        os.environ["NPROC"] = str(host_cores() + n)
+    os.environ.setdefault("NPROC", str(host_cores() + n))
 
 
 def host_cores() -> int:

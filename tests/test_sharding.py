@@ -104,12 +104,21 @@ def test_carry_shardings_cover_envs_and_replay():
     assert sh.ts.actor["coordinator"]["dense_0"]["kernel"].spec == jax.sharding.PartitionSpec()
 
 
-def test_evaluate_sets_up_cpu_devices_before_jax_starts(tmp_path):
-    """``evaluate --devices 2`` on a CPU gets 2 host devices (conftest's 4 are not inherited)."""
+def _fresh_cpu_python(code: str, timeout: float):
+    """``code`` run by a new Python on the CPU, with none of conftest's device settings
+    (XLA_FLAGS, NPROC) inherited: what a user's command starts from."""
     import os
     import subprocess
     import sys
 
+    env = {k: v for k, v in os.environ.items() if k not in ("XLA_FLAGS", "NPROC")}
+    env["JAX_PLATFORMS"] = "cpu"
+    return subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True,
+                          timeout=timeout)
+
+
+def test_evaluate_sets_up_cpu_devices_before_jax_starts(tmp_path):
+    """``evaluate --devices 2`` on a CPU gets 2 host devices (conftest's 4 are not inherited)."""
     code = ("from mjx_posture import evaluate\n"
             "try:\n"
             f"    evaluate.main(['--run', {str(tmp_path)!r}, '--devices', '2', '--out', {str(tmp_path / 'o')!r}])\n"
@@ -117,10 +126,7 @@ def test_evaluate_sets_up_cpu_devices_before_jax_starts(tmp_path):
             "    assert 'not a training run' in str(e), e\n"
             "import jax\n"
             "print(len(jax.devices()), jax.devices()[0].platform)\n")
-    env = {k: v for k, v in os.environ.items() if k != "XLA_FLAGS"}
-    env["JAX_PLATFORMS"] = "cpu"
-    out = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True,
-                         timeout=300)
+    out = _fresh_cpu_python(code, timeout=300)
     assert out.returncode == 0, out.stderr
     assert out.stdout.split()[-2:] == ["2", "cpu"], out.stdout
 
@@ -158,15 +164,8 @@ print(bool(jnp.all(jnp.isfinite(out))), __import__("os").environ["NPROC"])
 
 
 def test_batched_lapack_over_cpu_devices_does_not_stall():
-    import os
-    import subprocess
-    import sys
-
-    env = {k: v for k, v in os.environ.items() if k not in ("XLA_FLAGS", "NPROC")}
-    env["JAX_PLATFORMS"] = "cpu"
-    out = subprocess.run([sys.executable, "-c", _LAPACK_OVER_DEVICES], env=env,
-                         capture_output=True, text=True, timeout=240)
-    assert out.returncode == 0, out.stderr
     from mjx_posture.devices import host_cores
 
+    out = _fresh_cpu_python(_LAPACK_OVER_DEVICES, timeout=240)
+    assert out.returncode == 0, out.stderr
     assert out.stdout.split()[-2:] == ["True", str(host_cores() + 2)], out.stdout
