@@ -4,7 +4,11 @@ from __future__ import annotations
 
 import os
 
-os.environ.setdefault("XLA_FLAGS", "--xla_force_host_platform_device_count=4")
+# Four host devices for the sharding tests, set the way the commands set theirs, with
+# XLA's pool widened to match (devices.setup_host_devices says why): before JAX starts.
+from mjx_posture.devices import setup_host_devices  # noqa: E402
+
+setup_host_devices(4)
 if os.environ.get("PYTEST_XDIST_WORKER"):
     # pytest -n: the workers share the one GPU where there is one, so none of them may
     # take 75 % of its memory up front.

@@ -19,7 +19,7 @@ NUMERIC = ("episode_return_mean", "episode_return_max", "standing_time_mean", "s
 
 
 def test_four_cpu_devices_are_available():
-    assert len(jax.devices()) >= 4  # XLA_FLAGS in conftest
+    assert len(jax.devices()) >= 4  # setup_host_devices(4) in conftest
 
 
 def _metrics(path):
