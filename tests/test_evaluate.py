@@ -381,19 +381,24 @@ def test_the_shipped_agent_stands_on_a_fresh_install(tmp_path, capsys):
     assert meta["source_checkpoint"] == "imitation" and "DAgger" in meta["note"]
 
 
-def test_the_shipped_rl_agent_is_the_anchored_iterative_refined():
-    # iterative_refined (issue 12): the paper's iterative schedule and refinement, trained
-    # by DDPG from the clone with the actor anchored to it. Its networks are the clone's;
-    # its normaliser is the clone's, untouched (the recipe never trains 'normalizer'); its
-    # excitations moved from the clone's, but only within the anchor's reach. Its
-    # standing is RESULTS.md's (the CPU evaluation of the README's command).
+@pytest.mark.parametrize("name, clone_name, estimator", [
+    ("iterative_refined", "clone_es", "none"), ("iterative_refined_kin", "clone_kin", "kinematic")])
+def test_the_shipped_rl_agents_are_anchored_iterative_refined(name, clone_name, estimator):
+    # iterative_refined and iterative_refined_kin (issue 12): the paper's iterative
+    # schedule and refinement, trained by DDPG from a clone with the actor anchored to it
+    # (the second under perception noise, reading the fitted pose, as its clone does).
+    # Its networks are the clone's; its normaliser is the clone's, untouched (the recipe
+    # never trains 'normalizer'); its excitations moved from the clone's, but only within
+    # the anchor's reach. Its standing is RESULTS.md's (the CPU evaluation of the
+    # README's command).
     from mjx_posture.eval import pretrained
 
-    assert {"clone_es", "iterative_refined"} <= set(pretrained.available())
-    agent, actors, norm, cfg, meta = pretrained.load("iterative_refined")
-    _, clone, clone_norm, clone_cfg, _ = pretrained.load("clone_es")
+    assert {clone_name, name} <= set(pretrained.available())
+    agent, actors, norm, cfg, meta = pretrained.load(name)
+    _, clone, clone_norm, clone_cfg, _ = pretrained.load(clone_name)
     assert meta["source_checkpoint"] == "refine_best_reward" and "Iterative Refined" in meta["note"]
     assert cfg.network == clone_cfg.network and cfg.ddpg.anchor_weight > 0
+    assert cfg.env.obs_estimator == clone_cfg.env.obs_estimator == estimator
     assert jax.tree_util.tree_structure(actors) == jax.tree_util.tree_structure(clone)
     np.testing.assert_array_equal(norm.mean, clone_norm.mean)
     np.testing.assert_array_equal(norm.var, clone_norm.var)
@@ -403,7 +408,7 @@ def test_the_shipped_rl_agent_is_the_anchored_iterative_refined():
     obs = (clone_norm.mean[0] + 0.5 * sd * rng.standard_normal((256, sd.size))).astype(np.float32)
     moved = agent.policy(one(actors), one(norm), obs) - agent.policy(one(clone), one(clone_norm), obs)
     rms = float(jnp.sqrt(jnp.mean(moved ** 2)))
-    assert 1e-4 < rms < 0.05, rms  # 0.019 for the shipped file
+    assert 1e-4 < rms < 0.05, rms  # 0.019 for both shipped files
 
 
 def test_the_passive_body_is_the_reference(tmp_path):
