@@ -10,14 +10,17 @@
 # included or not; "" evaluates none, for a later call's benchmarks/gpu_evaluate.sh),
 # EVAL_PROTOCOLS (default drop) and EVAL_TIMEOUT (s, none by default: it keeps a long
 # evaluation inside the call, so that the files still come back) set the evaluation.
+# TRAIN_TIMEOUT (s, none by default) kills the training, so that the call still tars
+# what it has: the checkpoints written so far and the log (line-buffered, so a killed run
+# leaves it whole); keep --budget-s below it, or no latest is written for --resume.
 # latest (with the replay of every seed: GBs) is written only at the end, and stays on
 # the machine: an existing run there is resumed.
 RUN=${1:-runs/ws_gpu}; BUDGET=${2:-300}; shift 2
 CLONE=${CLONE:-pretrained:clone_es}
 . benchmarks/gpu_setup.sh || exit
 RESUME=""; [ -d "$RUN/checkpoints/latest" ] && RESUME=--resume
-python3 -m mjx_posture.train --config ${CONFIG:-gpu_warmstart} --out "$RUN" --no-progress --budget-s "$BUDGET" \
-  --checkpoint-every 100000 --set "stages.0.init_from=$CLONE" $RESUME "$@" 2>&1 | grep -v -i warp | tee $OUT/train.log | tail -8
+${TRAIN_TIMEOUT:+timeout $TRAIN_TIMEOUT} python3 -m mjx_posture.train --config ${CONFIG:-gpu_warmstart} --out "$RUN" --no-progress --budget-s "$BUDGET" \
+  --checkpoint-every 100000 --set "stages.0.init_from=$CLONE" $RESUME "$@" 2>&1 | grep --line-buffered -v -i warp | tee $OUT/train.log | tail -8
 python3 - "$RUN/metrics.csv" <<'P' | tee $OUT/curve.txt
 import csv, sys
 rows = list(csv.DictReader(open(sys.argv[1])))
