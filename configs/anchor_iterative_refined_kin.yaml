@@ -6,13 +6,13 @@
 # perception noise U[0, 0.04]; the env reads the pose the observation implies
 # (env.obs_estimator: kinematic) and every training episode draws its perception sigma
 # from U[0, 0.04]. configs/cpu_anchor_iterative_refined_kin.yaml is the same change at
-# the 2-core CPU's scale (RESULTS.md, issue 12). The fitted pose costs the env about 1.6
-# times the simulated second on a CPU; on a GPU the run may need a second command
-# (gpu_warmstart.sh resumes it on a warm machine). gpu_warmstart.sh starts stage 0 from
-# $CLONE, so name the clone:
-#   CONFIG=anchor_iterative_refined_kin CLONE=pretrained:clone_kin EVAL_CKPTS="" \
+# the 2-core CPU's scale (RESULTS.md, issue 12). Five seeds: 311 s of training chunks on
+# one H200 (2026-12-24, RESULTS.md), but on a bare machine the setup and compile took over
+# 5 minutes, so give the first command a short budget and run it again: gpu_warmstart.sh
+# resumes from latest on the warm machine. It starts stage 0 from $CLONE, so name the clone:
+#   TRAIN_TIMEOUT=560 CONFIG=anchor_iterative_refined_kin CLONE=pretrained:clone_kin EVAL_CKPTS="" \
 #     CKPTS_BACK="iterative_best_median10 refine_best_reward" \
-#     bash benchmarks/gpu_warmstart.sh runs/a_iterative_kin 340 --seeds 5
+#     bash benchmarks/gpu_warmstart.sh runs/a_iterative_kin 150 --seeds 5    # twice
 name: anchor_iterative_refined_kin
 seed: 107
 num_envs: 512
