@@ -12,7 +12,8 @@
 # evaluation inside the call, so that the files still come back) set the evaluation.
 # TRAIN_TIMEOUT (s, none by default) kills the training, so that the call still tars
 # what it has: the checkpoints written so far and the log (line-buffered, so a killed run
-# leaves it whole); keep --budget-s below it, or no latest is written for --resume.
+# leaves it whole). --budget-s counts from the end of the compile, so keep setup, compile,
+# budget and the save of latest under it, or no latest is written for --resume.
 # latest (with the replay of every seed: GBs) is written only at the end, and stays on
 # the machine: an existing run there is resumed.
 RUN=${1:-runs/ws_gpu}; BUDGET=${2:-300}; shift 2

@@ -6,7 +6,7 @@ import os
 
 # Four host devices for the sharding tests, set the way the commands set theirs, with
 # XLA's pool widened to match (devices.setup_host_devices says why): before JAX starts.
-from mjx_posture.devices import setup_host_devices  # noqa: E402
+from mjx_posture.devices import setup_host_devices
 
 setup_host_devices(4)
 if os.environ.get("PYTEST_XDIST_WORKER"):
