@@ -136,8 +136,9 @@ class EnvConfig:
     # third to a half of the compile), mjx = MJX's generic smooth pipeline and mjx.jac,
     # auto = tree on every backend (on a CPU MJX's pipeline compiles 3-4x as long at the
     # same speed; on an H200, one warm machine, the tree steps 11-26 % faster at
-    # 1024-8192 envs, mjx 6 % faster at 16384). BENCHMARKS.md has both. The same physics
-    # to float32 rounding (tests/test_env.py).
+    # 1024-8192 envs, mjx 6 % faster at 16384; on an H100 the tree 16 % faster at 4096,
+    # mjx 38 % faster at 16384, so from 16384 envs per GPU take mjx). BENCHMARKS.md has
+    # both. The same physics to float32 rounding (tests/test_env.py).
     rigid_body: RigidBody = "auto"
     reward: RewardConfig = RewardConfig()
 

@@ -285,7 +285,9 @@ def resolve_rigid_body(rigid_body: RigidBody) -> Literal["tree", "mjx"]:
     On a CPU it compiles 3-4x faster than MJX's pipeline at the same speed; on a GPU, with
     its products traced as fused elementwise forms (:mod:`mjx_posture.sim.contraction`),
     it steps 11-26 % faster at 1024-8192 envs and 6 % slower at 16384 (an H200, one warm
-    machine, BENCHMARKS.md)."""
+    machine), 16 % faster at 4096 and 27 % slower at 16384 on an H100 (BENCHMARKS.md):
+    from 16384 envs per GPU, ask for ``mjx``. ``auto`` cannot see the batch, which the
+    caller's ``vmap`` sets."""
     if rigid_body not in RIGID_BODIES:
         raise ValueError(f"rigid_body must be one of {list(RIGID_BODIES)} (got {rigid_body!r})")
     return "tree" if rigid_body == "auto" else rigid_body
