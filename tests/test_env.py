@@ -345,6 +345,27 @@ def test_kinematic_estimator_option_refits_the_noisy_pose(env):
     assert err(fitted) < 0.8 * err(noisy)
 
 
+def test_the_pose_fit_traces_dots_whatever_form_the_physics_takes(env):
+    """The estimator's kinematics trace as XLA dots (``estimation.CONTRACTIONS``) under
+    either contraction form of the physics: unrolled, as a GPU traces the step, they
+    made a training chunk for an H100 start 2.8x as slowly (BENCHMARKS.md)."""
+    from mjx_posture.sim import contraction as ct
+    from mjx_posture.sim import estimation
+    from mjx_posture.sim import kinematics as kin
+
+    est = estimation.KinematicEstimator(env, iterations=1)
+    q = est.q_ref
+    fit, bare = {}, {}
+    for form in ("einsum", "unrolled"):
+        with ct.contractions(form):
+            fit[form] = str(jax.make_jaxpr(est.pose_values)(q))
+            bare[form] = str(jax.make_jaxpr(
+                lambda q: kin.kinematics(est._m, est._data.replace(qpos=q), est._tree).xpos)(q))
+    assert bare["unrolled"] != bare["einsum"]  # the forms differ where nothing pins one
+    assert fit["unrolled"] == fit["einsum"]
+    assert "dot_general" in fit["unrolled"]
+
+
 def test_the_clip_bias_of_actuation_noise_is_its_expectation():
     """benchmarks/ppo_clip_bias.py's E[clip(u + s N, 0, 1)] (RESULTS.md, PPO seed 1):
     the env's clip raises a low excitation by s / sqrt(2 pi) at 0 and lowers a high one."""

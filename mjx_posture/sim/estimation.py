@@ -25,6 +25,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from mjx_posture.config import Estimator
+from mjx_posture.sim import contraction as ct
 from mjx_posture.sim import kinematics as kin
 from mjx_posture.sim import observation as obsmod
 from mjx_posture.sim.observation import OBS_GROUPS
@@ -34,6 +35,15 @@ HIGHEST = jax.lax.Precision.HIGHEST
 # observation: its first POSE_SIZE values.
 POSE_SIZE = OBS_GROUPS["joint_pos"].stop
 ESTIMATORS = typing.get_args(Estimator)  # the config's choices, named once
+# The fit's kinematics trace as XLA dots on every backend, whatever form the physics step
+# takes (sim/contraction.py: unrolled on a GPU, to cut the step's kernels). The fit runs
+# the kinematics four times and their 14-tangent Jacobian once per observation, twice per
+# control step (the step's and the auto-reset's). Unrolled, they made a five-seed training
+# chunk for an H100 start 2.8x as slowly (build, trace and compile: 554 s against 198 s on
+# the 2-core CPU) for 1.7 % fewer kernels per chunk (benchmarks/chunk_compile_gpu.py,
+# BENCHMARKS.md), too slow for a lent card's 10-minute command. On a CPU the form was
+# dots already.
+CONTRACTIONS = "einsum"
 
 
 class KinematicEstimator:
@@ -60,7 +70,8 @@ class KinematicEstimator:
 
     def pose_values(self, qpos):
         """The first :data:`POSE_SIZE` observation values of pose ``qpos`` (noise-free)."""
-        d = kin.kinematics(self._m, self._data.replace(qpos=qpos), self._tree)
+        with ct.contractions(CONTRACTIONS):
+            d = kin.kinematics(self._m, self._data.replace(qpos=qpos), self._tree)
         pos, rot = obsmod._body_obs(self._info, d.xpos, d.xmat)
         return jnp.concatenate([pos, rot, obsmod._joint_obs(self._info, d.qpos)])
 
