@@ -11,7 +11,8 @@
 # 5 minutes, so give the first command a short budget and run it again: gpu_warmstart.sh
 # resumes from latest on the warm machine. (On a slower-compiling H100 host the first
 # command did not finish the compile in 570 s; the pose fit has traced as XLA dots since,
-# which cuts the chunk's start 2.8x for an H100 target: BENCHMARKS.md. Not yet on a card.) It starts stage 0 from $CLONE, so name the clone:
+# which cuts the chunk's start 2.8x for an H100 target: BENCHMARKS.md. Not yet on a
+# card.) It starts stage 0 from $CLONE, so name the clone:
 #   TRAIN_TIMEOUT=560 CONFIG=anchor_iterative_refined_kin CLONE=pretrained:clone_kin EVAL_CKPTS="" \
 #     CKPTS_BACK="iterative_best_median10 refine_best_reward" \
 #     bash benchmarks/gpu_warmstart.sh runs/a_iterative_kin 150 --seeds 5    # twice

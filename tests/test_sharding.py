@@ -166,6 +166,8 @@ print(bool(jnp.all(jnp.isfinite(out))), __import__("os").environ["NPROC"])
 def test_batched_lapack_over_cpu_devices_does_not_stall():
     from mjx_posture.devices import host_cores
 
-    out = _fresh_cpu_python(_LAPACK_OVER_DEVICES, timeout=240)
+    # A stall never ends, so the limit only bounds one: the run itself took 138 s beside
+    # another 2-device job on the 2-core CPU, and past 240 s under the suite's own load.
+    out = _fresh_cpu_python(_LAPACK_OVER_DEVICES, timeout=600)
     assert out.returncode == 0, out.stderr
     assert out.stdout.split()[-2:] == ["True", str(host_cores() + 2)], out.stdout
