@@ -27,6 +27,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import sys
 import time
 from pathlib import Path
@@ -93,7 +94,7 @@ def main(argv=None):
     cfg = C.load(args.config, args.overrides)
     info = dict(target=args.target, jax=jax.__version__, mujoco=mujoco.__version__,
                 config=args.config, overrides=args.overrides, command=" ".join(sys.argv),
-                host_cpus=__import__("os").cpu_count())
+                host_cpus=os.cpu_count())
     row = measure(cfg, args.seeds, args.target, args.estimator_contractions)
     print(json.dumps(row), flush=True)
     if args.out:
