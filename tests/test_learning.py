@@ -15,7 +15,7 @@ from mjx_posture.learn import replay, schedule
 from mjx_posture.config import NetworkConfig, StageConfig
 from mjx_posture.learn.ddpg import DDPG
 from mjx_posture.learn.flat import UpdateState
-from mjx_posture.learn.networks import Critic, ModularActor, num_params
+from mjx_posture.learn.networks import Critic, ModularActor, num_params, per_muscle_coordinator
 from mjx_posture.sim.toy_env import PointReach
 from mjx_posture.train import TIMING_FIELDS, Trainer
 
@@ -79,6 +79,29 @@ def test_actor_shapes_ranges_and_names(per_muscle):
     axis = -2 if per_muscle else -1
     np.testing.assert_allclose(np.asarray(w.sum(axis)), 1.0, rtol=1e-5)
     assert float(w.min()) >= 0.0
+
+
+def test_a_shared_coordinator_starts_a_per_muscle_actor_with_the_same_actions():
+    shared = ModularActor(OBS_GROUPS, 22, NetworkConfig())
+    per_muscle = ModularActor(OBS_GROUPS, 22, NetworkConfig(per_muscle_coordination=True))
+    params = shared.init(jax.random.PRNGKey(0), jnp.zeros(169))["params"]
+    params = jax.tree_util.tree_map(lambda x: x + 0.1 * jax.random.normal(jax.random.PRNGKey(2), x.shape),
+                                    params)  # coordinator weights far from uniform
+    rows = jax.tree_util.tree_map(lambda x: np.stack([x, x]), params)  # two agents' rows
+    wide = per_muscle_coordinator(rows, 8)
+    assert wide["coordinator"]["dense_1"]["kernel"].shape == (2, 256, 8 * 22)
+    assert wide["policy_3"] is rows["policy_3"]
+    assert per_muscle_coordinator(wide, 8) is wide  # per-muscle already: unchanged
+    obs = jax.random.normal(jax.random.PRNGKey(1), (64, 169))
+    a, det = shared.apply({"params": params}, obs, return_details=True)
+    b, det_b = per_muscle.apply({"params": jax.tree_util.tree_map(lambda x: x[1], wide)}, obs,
+                                return_details=True)
+    assert float(jnp.std(det["weights"])) > 0.01
+    np.testing.assert_allclose(np.asarray(det_b["weights"]),
+                               np.repeat(np.asarray(det["weights"])[..., None], 22, -1), rtol=1e-6)
+    np.testing.assert_allclose(np.asarray(b), np.asarray(a), rtol=1e-5, atol=1e-6)
+    with pytest.raises(ValueError, match="coordinator: its last layer is 8 wide"):
+        per_muscle_coordinator(rows, 4)
 
 
 def test_batched_actor_equals_its_modules_one_by_one():

@@ -112,13 +112,19 @@ class TrainerCheckpoints:
         ``pretrained:clone_es``) as a :class:`~mjx_posture.learn.learner_state.Policy` with
         a row per agent, on the devices. A checkpoint of one agent fills every row; one of
         several gives each agent its own (by seed index, for every variant of a sweep,
-        when it has ``num_seeds`` rows)."""
+        when it has ``num_seeds`` rows). With ``network.per_muscle_coordination`` an actor
+        whose coordinator gives one weight per sub-policy starts as the per-muscle actor
+        of the same action (:func:`~mjx_posture.learn.networks.per_muscle_coordinator`)."""
         import jax
 
         from mjx_posture.learn import checkpoint as ck
         from mjx_posture.learn.learner_state import Policy
 
         actor, norm = ck.load_policy_params(name)
+        if self.cfg.network.per_muscle_coordination:  # e.g. from a clone of one weight per sub-policy
+            from mjx_posture.learn.networks import per_muscle_coordinator
+
+            actor = per_muscle_coordinator(actor, self.cfg.network.num_policies)
         S, n_seeds = self.num_agents, self.cfg.num_seeds
         rows = int(np.shape(jax.tree_util.tree_leaves(actor)[0])[0])
         if rows == S:
