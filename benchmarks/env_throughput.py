@@ -13,11 +13,17 @@ Examples:
   python benchmarks/env_throughput.py --backend native --batch 1 16 256 1024
   python benchmarks/env_throughput.py --backend mjx --batch 32 256 --obs-estimator kinematic
   python benchmarks/env_throughput.py --backend mjx --batch 4096 --physics-precision default
+  python benchmarks/env_throughput.py --backend mjx --batch 16384 --contractions einsum
 
 ``--physics-precision default`` measures what the env's float32 pin costs (issue 9): it
 builds the env without the pin, so its products run at JAX's default precision (TF32 on
 a recent GPU; on a CPU the same float32). Only for this measurement: that is not the
 physics anything trains or is evaluated on.
+
+``--contractions einsum`` traces the joint tree's products as XLA dots on a GPU too,
+where ``auto`` unrolls them into fused elementwise products
+(:mod:`mjx_posture.sim.contraction`): the same physics in another form, to find the
+batch above which the dots win.
 """
 
 from __future__ import annotations
@@ -149,6 +155,7 @@ def table(rows) -> str:
         par = r.get("devices", r.get("threads", 1))
         contact = r["contact"] + (" + fitted pose" if r.get("obs_estimator", "none") != "none" else "")
         contact += " (MJX's pipeline)" if r.get("rigid_body", "tree") == "mjx" else ""
+        contact += f" ({r['contractions']} products)" if r.get("contractions", "auto") != "auto" else ""
         out.append(f"| {r['backend']} | {contact} | {par} | {r['batch']} | {r['steps_per_s']:,.0f} | "
                    f"{r['physics_steps_per_s']:,.0f} | {r['compile_s']:.1f} |")
     return "\n".join(out)
@@ -176,6 +183,10 @@ def main(argv=None):
     ap.add_argument("--physics-precision", choices=["highest", "default"], default="highest",
                     help="mjx: highest, the env's own float32 pin; default: the pin removed, to "
                          "measure what it costs (module docstring)")
+    from mjx_posture.sim.contraction import CONTRACTION_FORMS
+
+    ap.add_argument("--contractions", choices=CONTRACTION_FORMS, default="auto",
+                    help="mjx: the form the tree's products trace in (module docstring)")
     ap.add_argument("--out", type=Path, help="write results JSON here")
     args = ap.parse_args(argv)
     from mjx_posture.devices import setup_host_devices
@@ -186,8 +197,12 @@ def main(argv=None):
     rows = []
     for b in args.batch:
         if args.backend == "mjx":
-            r = bench_mjx(b, args.steps, args.repeats, args.substeps, args.tendon, args.contact,
-                          args.devices, args.obs_estimator, args.rigid_body, args.physics_precision)
+            from mjx_posture.sim.contraction import contractions
+
+            with contractions(args.contractions):
+                r = bench_mjx(b, args.steps, args.repeats, args.substeps, args.tendon, args.contact,
+                              args.devices, args.obs_estimator, args.rigid_body, args.physics_precision)
+            r["contractions"] = args.contractions
         else:
             r = bench_native(b, args.steps, args.repeats, args.substeps)
         rows.append(r)
