@@ -152,7 +152,9 @@ class NetworkConfig:
     num_policies: int = 8  # K sub-policies
     policy_hidden: int = 256
     coordinator_hidden: int = 256
-    per_muscle_coordination: bool = False  # softmax over K for each muscle (K x 22)
+    # Softmax over K for each muscle (K x 22). An init_from actor of one weight per
+    # sub-policy (the shipped clones) starts it with the same actions (its last layer repeated).
+    per_muscle_coordination: bool = False
     ptanh_k_min: float = 0.25  # PTanh slope floor: k = sigmoid(.) + k_min
     ptanh_state_dependent: bool = True  # k, x0 from linear branches (authors' code) or free
     critic_sizes: tuple = (256, 256, 256)

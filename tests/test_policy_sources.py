@@ -7,6 +7,7 @@ import numpy as np
 import pytest
 
 from mjx_posture.learn import checkpoint as ck
+from mjx_posture.config import NetworkConfig
 from mjx_posture.learn import shipped
 
 
@@ -29,7 +30,7 @@ def test_a_warm_start_from_a_shipped_agent_fills_every_row():
 
     from mjx_posture.learn.trainer_checkpoints import TrainerCheckpoints
 
-    host = SimpleNamespace(num_agents=3, cfg=SimpleNamespace(num_seeds=3))
+    host = SimpleNamespace(num_agents=3, cfg=SimpleNamespace(num_seeds=3, network=NetworkConfig()))
     policy = TrainerCheckpoints.policy_rows(host, "pretrained:clone_es")
     _, actors, norm, _, _ = shipped.load("clone_es")
     for got, want in zip(jax.tree_util.tree_leaves((policy.actor, policy.norm)),
@@ -37,6 +38,12 @@ def test_a_warm_start_from_a_shipped_agent_fills_every_row():
         assert got.shape[0] == 3
         for row in range(3):
             np.testing.assert_array_equal(np.asarray(got[row]), np.asarray(want[0]))
+    # A run with the per-muscle coordinator starts from the same clone, its coordinator's
+    # last layer repeated for each of the 22 muscles (the same actions: test_learning.py).
+    host.cfg.network = NetworkConfig(per_muscle_coordination=True)
+    wide = TrainerCheckpoints.policy_rows(host, "pretrained:clone_es").actor["coordinator"]["dense_1"]
+    np.testing.assert_array_equal(np.asarray(wide["kernel"]),
+                                  np.repeat(np.asarray(policy.actor["coordinator"]["dense_1"]["kernel"]), 22, -1))
 
 
 def test_a_warm_start_from_a_runs_checkpoint_needs_no_config(tmp_path):
@@ -49,12 +56,13 @@ def test_a_warm_start_from_a_runs_checkpoint_needs_no_config(tmp_path):
     _, actors, norm, _, _ = shipped.load("clone_es")
     two = jax.tree_util.tree_map(lambda x: np.concatenate([x, x + 1]), (actors, norm))
     ck.save(tmp_path, "imitation", ck.policy_tree(*two), {"note": "test"}, step=0)
-    host = SimpleNamespace(num_agents=4, cfg=SimpleNamespace(num_seeds=2))  # 2 variants x 2 seeds
+    host = SimpleNamespace(num_agents=4, cfg=SimpleNamespace(num_seeds=2, network=NetworkConfig()))  # 2 x 2
     policy = TrainerCheckpoints.policy_rows(host, f"{tmp_path}:imitation")
     for got, want in zip(jax.tree_util.tree_leaves((policy.actor, policy.norm)), jax.tree_util.tree_leaves(two)):
         np.testing.assert_array_equal(np.asarray(got), np.asarray(want)[[0, 1, 0, 1]])
     with pytest.raises(ck.CheckpointError, match="it holds 2 agents; this run has 3"):
-        TrainerCheckpoints.policy_rows(SimpleNamespace(num_agents=3, cfg=SimpleNamespace(num_seeds=3)),
+        TrainerCheckpoints.policy_rows(SimpleNamespace(num_agents=3, cfg=SimpleNamespace(
+            num_seeds=3, network=NetworkConfig())),
                                        f"{tmp_path}:imitation")
     with pytest.raises(ck.CheckpointError, match="no checkpoint 'best_reward'"):
         ck.load_policy_params(f"{tmp_path}:best_reward")
