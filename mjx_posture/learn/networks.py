@@ -194,21 +194,17 @@ def actor_part(name: str) -> str:
     raise KeyError(f"unknown actor parameter group {name!r}")
 
 
-def _last_dense(module: dict) -> str:
-    return f"dense_{sum(k.startswith('dense_') for k in module) - 1}"
-
-
 def per_muscle_coordinator(actor: dict, num_policies: int) -> dict:
     """``actor``'s parameters with its coordinator made per-muscle (``per_muscle_coordination``)
     computing the same weights: a coordinator of one weight per sub-policy (its last layer
     K wide) has that layer repeated for each of the A outputs (K x A wide, sub-policy k's
     column at k * A + a), so every muscle's softmax over K is the shared one and the actor's
     action is unchanged. An actor whose coordinator is per-muscle already is returned as
-    it is. A is the sub-policies' output width. Leaves may carry leading axes (agents);
-    the tree is not modified in place."""
-    action_size = np.shape(actor["policy_0"][_last_dense(actor["policy_0"])]["bias"])[-1]
-    last = _last_dense(actor["coordinator"])
-    layer = actor["coordinator"][last]
+    it is. A is the sub-policies' output width. Both are two-layer MLPs (``dense_1`` their
+    output, as :meth:`ModularActor.policy_outputs` reads it). Leaves may carry leading axes
+    (agents); the tree is not modified in place."""
+    action_size = np.shape(actor["policy_0"]["dense_1"]["bias"])[-1]
+    layer = actor["coordinator"]["dense_1"]
     width = np.shape(layer["bias"])[-1]
     if width == num_policies * action_size:
         return actor
@@ -216,7 +212,7 @@ def per_muscle_coordinator(actor: dict, num_policies: int) -> dict:
         raise ValueError(f"coordinator: its last layer is {width} wide; a per-muscle one starts "
                          f"from {num_policies} (one weight per sub-policy) or is {num_policies * action_size}")
     wide = {k: np.repeat(np.asarray(v), action_size, axis=-1) for k, v in layer.items()}
-    return {**actor, "coordinator": {**actor["coordinator"], last: wide}}
+    return {**actor, "coordinator": {**actor["coordinator"], "dense_1": wide}}
 
 
 def num_params(params) -> int:
