@@ -183,7 +183,7 @@ def main(argv=None):
     ap.add_argument("--physics-precision", choices=["highest", "default"], default="highest",
                     help="mjx: highest, the env's own float32 pin; default: the pin removed, to "
                          "measure what it costs (module docstring)")
-    from mjx_posture.sim.contraction import CONTRACTION_FORMS
+    from mjx_posture.sim.contraction import CONTRACTION_FORMS, contractions
 
     ap.add_argument("--contractions", choices=CONTRACTION_FORMS, default="auto",
                     help="mjx: the form the tree's products trace in (module docstring)")
@@ -197,8 +197,6 @@ def main(argv=None):
     rows = []
     for b in args.batch:
         if args.backend == "mjx":
-            from mjx_posture.sim.contraction import contractions
-
             with contractions(args.contractions):
                 r = bench_mjx(b, args.steps, args.repeats, args.substeps, args.tendon, args.contact,
                               args.devices, args.obs_estimator, args.rigid_body, args.physics_precision)

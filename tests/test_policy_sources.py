@@ -6,8 +6,8 @@ import jax
 import numpy as np
 import pytest
 
-from mjx_posture.learn import checkpoint as ck
 from mjx_posture.config import NetworkConfig
+from mjx_posture.learn import checkpoint as ck
 from mjx_posture.learn import shipped
 
 
