@@ -17,40 +17,9 @@
 #     CKPTS_BACK="iterative_best_median10 refine_best_reward" \
 #     bash benchmarks/gpu_warmstart.sh runs/a_iterative_kin 150 --seeds 5    # twice
 name: anchor_iterative_refined_kin
-seed: 107
-num_envs: 512
-chunk_steps: 50
+base: anchor_iterative_refined
 env:
-  time_limit: 10.0
-  drop_height: {uniform: [0.0, 0.1]}
   obs_estimator: kinematic
   obs_noise: {uniform: [0.0, 0.04]}
-ddpg:
-  batch_size: 4096
-  buffer_size: 1000000
-  warmup_steps: 0
-  updates_per_step: 8
-  actor_lr: 0.0001
-  critic_lr: 0.0003
-  noise_sigma: 0.04
-  anchor_weight: 10.0
-  flat_updates: true    # the same updates, faster on a GPU (BENCHMARKS.md)
 stages:
-  - name: critic_warmup
-    episodes: 1000000000
-    env_steps: 300000
-    train: [critic]
-    tau: 0.05
-    init_from: pretrained:clone_kin
-  - name: iterative
-    episodes: 1000000000
-    env_steps: 1250000
-    train: [observers, policies, coordinator, ptanh, critic]
-    cycle_policies: true
-    cycle_every: 1000
-  - name: refine
-    episodes: 1000000000
-    env_steps: 550000
-    train: [coordinator]
-    selection: reward
-    init_from: iterative_best_median10
+  0: {init_from: "pretrained:clone_kin"}

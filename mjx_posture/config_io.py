@@ -278,16 +278,73 @@ def config_path(path: str | Path) -> Path:
 def load(path: str | Path, overrides: Sequence[str] = ()) -> TrainConfig:
     """Load a TrainConfig from YAML (missing keys take defaults), then overrides.
 
-    ``path`` may name a shipped config (:func:`config_path`)."""
-    path = config_path(path)
-    data = yaml.safe_load(path.read_text()) or {}
-    if not isinstance(data, Mapping):
-        raise ConfigError(f"{path}: the top level must be a mapping of TrainConfig fields")
+    ``path`` may name a shipped config (:func:`config_path`). A file may start from
+    another with ``base: NAME`` (a file beside it or a shipped config) and state only
+    what it changes: its sections (``env``, ``ddpg``, ...) merge key by key into the
+    base's, a mapping of ``stages`` patches the base's stages by index
+    (``stages: {1: {cycle_every: 250}}``), and every other value (a list of stages, a
+    distribution, a sweep) replaces the base's. :func:`dump` writes the whole result,
+    so a run's ``config.yaml`` never depends on its base."""
+    data = _read_with_base(config_path(path), ())
     # Keys that earlier versions wrote into a run's config.yaml and that meant nothing:
     # dropped, so that those runs still load for evaluation.
     data = {k: v for k, v in data.items() if k not in RETIRED_KEYS}
     cfg = from_dict(TrainConfig, data)
     return apply_overrides(cfg, overrides) if overrides else cfg
+
+
+def _read_with_base(path: Path, chain: tuple[Path, ...]) -> dict:
+    """``path``'s YAML mapping merged onto its ``base:``'s, recursively."""
+    data = yaml.safe_load(path.read_text()) or {}
+    if not isinstance(data, Mapping):
+        raise ConfigError(f"{path}: the top level must be a mapping of TrainConfig fields")
+    data = dict(data)
+    if "base" not in data:
+        return data
+    name = data.pop("base")
+    if not isinstance(name, str) or not name:
+        raise ConfigError(f"{path}: base: expected the name of a config file or of a built-in "
+                          f"config ({', '.join(builtin_configs())}), got {name!r}")
+    beside = path.parent / (name if name.endswith((".yaml", ".yml")) else name + ".yaml")
+    try:
+        base = beside if beside.is_file() else config_path(name)
+    except ConfigError as e:
+        raise ConfigError(f"{path}: base: {e}") from None
+    chain = chain + (path.resolve(),)
+    if base.resolve() in chain:
+        raise ConfigError(f"{path}: base: {name!r} leads back to itself "
+                          f"({' -> '.join(p.name for p in chain + (base.resolve(),))})")
+    return _merge(TrainConfig, _read_with_base(base, chain), data, str(path))
+
+
+def _merge(cls, base: Mapping, child: Mapping, where: str) -> dict:
+    """``child``'s keys onto ``base`` (both raw mappings of dataclass ``cls``'s fields):
+    a config section merges key by key; ``stages`` given as a mapping patches the
+    base's stages by index; any other value replaces the base's."""
+    out = dict(base)
+    hints = _hints(cls)
+    for key, value in child.items():
+        sub = f"{where}: {key}" if cls is TrainConfig else f"{where}.{key}"
+        old, tp = out.get(key), hints.get(key)
+        if cls is TrainConfig and key == "stages" and isinstance(value, Mapping):
+            stages = list(old) if isinstance(old, Sequence) and not isinstance(old, str) else []
+            if not stages:
+                raise ConfigError(f"{sub}: a mapping patches the base's stages by index, "
+                                  "but the base has no list of stages")
+            for i, patch in value.items():
+                if not isinstance(i, int) or isinstance(i, bool) or not 0 <= i < len(stages):
+                    raise ConfigError(f"{sub}: a mapping patches the base's stages by index; "
+                                      f"allowed: 0..{len(stages) - 1}, got {i!r}")
+                if not isinstance(patch, Mapping) or not isinstance(stages[i], Mapping):
+                    raise ConfigError(f"{sub}.{i}: expected a mapping of StageConfig fields")
+                stages[i] = _merge(StageConfig, stages[i], patch, f"{sub}.{i}")
+            out[key] = stages
+        elif (tp is not None and tp is not Dist and dataclasses.is_dataclass(tp)
+              and isinstance(value, Mapping) and isinstance(old, Mapping)):
+            out[key] = _merge(tp, old, value, sub)
+        else:
+            out[key] = value
+    return out
 
 
 RETIRED_KEYS = ("eval_seeds",)  # unused by anything (evaluate has --seeds)

@@ -771,6 +771,49 @@ def test_shipped_configs_load():
         os.chdir(here)
 
 
+def test_config_base_states_only_the_change(tmp_path):
+    (tmp_path / "parent.yaml").write_text(
+        "name: parent\nseed: 3\nnum_envs: 8\nenv: {time_limit: 4.0, drop_height: {uniform: [0.0, 0.1]}}\n"
+        "ddpg: {batch_size: 64, actor_lr: 0.001}\n"
+        "stages:\n  - {name: a, episodes: 5, train: [critic]}\n  - {name: b, episodes: 7, cycle_every: 9}\n")
+    (tmp_path / "child.yaml").write_text(
+        "name: child\nbase: parent\nenv: {drop_height: 0.02, obs_noise: {uniform: [0.0, 0.04]}}\n"
+        "ddpg: {batch_size: 32}\nstages: {1: {cycle_every: 3}}\n")
+    (tmp_path / "grandchild.yaml").write_text("base: child.yaml\nstages:\n  - {name: only, episodes: 2}\n")
+    parent, child = C.load(tmp_path / "parent.yaml"), C.load(tmp_path / "child.yaml")
+    # Sections merge key by key; a distribution is replaced whole; stages patch by index.
+    assert child == C.replace(
+        parent, name="child",
+        env=C.replace(parent.env, drop_height=C.fixed(0.02), obs_noise=C.uniform(0.0, 0.04)),
+        ddpg=C.replace(parent.ddpg, batch_size=32),
+        stages=(parent.stages[0], C.replace(parent.stages[1], cycle_every=3)))
+    # Two levels; a list of stages replaces the base's; a name not restated is inherited.
+    grand = C.load(tmp_path / "grandchild.yaml")
+    assert grand == C.replace(child, stages=(C.StageConfig(name="only", episodes=2),))
+    # The dumped config is whole: it loads alike without its base beside it.
+    C.dump(child, tmp_path / "run.yaml")
+    (tmp_path / "parent.yaml").unlink()
+    assert "base" not in (tmp_path / "run.yaml").read_text()
+    assert C.load(tmp_path / "run.yaml") == child
+    # A shipped config as the base, from any directory.
+    (tmp_path / "s.yaml").write_text("base: smoke\nseed: 11\n")
+    assert C.load(tmp_path / "s.yaml") == C.replace(C.load("smoke"), seed=11)
+
+
+@pytest.mark.parametrize("text,match", [
+    ("base: nope\n", r"base: config file 'nope' does not exist; built-in configs: .*smoke"),
+    ("base: 3\n", r"base: expected the name of a config file or of a built-in config"),
+    ("base: loop\n", r"base: 'loop' leads back to itself \(loop.yaml -> loop.yaml\)"),
+    ("base: smoke\nstages: {7: {episodes: 1}}\n", r"stages: a mapping patches the base's stages by index; allowed: 0..\d+, got 7"),
+    ("base: smoke\nstages: {first: {episodes: 1}}\n", r"allowed: 0..\d+, got 'first'"),
+    ("base: smoke\nddpg: {batchsize: 3}\n", r"ddpg: unknown key\(s\) \['batchsize'\]"),
+])
+def test_config_base_errors_name_the_field(tmp_path, text, match):
+    (tmp_path / "loop.yaml").write_text(text)
+    with pytest.raises(C.ConfigError, match=match):
+        C.load(tmp_path / "loop.yaml")
+
+
 @pytest.mark.parametrize("override,match", [
     ("ddpg.batchsize=3", r"unknown key 'ddpg.batchsize'.*allowed.*batch_size"),
     ("ddpg.batch_size=big", r"ddpg.batch_size: expected an integer"),
