@@ -3,7 +3,9 @@
 # starting as the imitation clone of the ES controller, then the paper's drop protocol
 # on the run's last and best-median actors of every seed. Repo root, cp312 wheels in .whl/, OUT set.
 # The clone is the shipped one (pretrained:clone_es, runs/bc2:imitation bit for bit) unless
-# CLONE names a run's checkpoint carried in (RUN_DIR:NAME).
+# CLONE names a run's checkpoint carried in (RUN_DIR:NAME); CLONE=none starts stage 0 as
+# the config says (DDPG from scratch for the gpu_* configs: issue 12 at the paper's
+# hyper-parameters).
 #   [CONFIG=gpu_warmstart_sweep] bash benchmarks/gpu_warmstart.sh RUN_DIR TRAIN_SECONDS [train args, e.g. --seeds 3]
 # EVAL_HORIZON (s, default 60), EVAL_PER (draws per condition, default 4), EVAL_ALSO (the
 # checkpoints evaluated besides latest), EVAL_CKPTS (all the checkpoints evaluated, latest
@@ -18,10 +20,11 @@
 # the machine: an existing run there is resumed.
 RUN=${1:-runs/ws_gpu}; BUDGET=${2:-300}; shift 2
 CLONE=${CLONE:-pretrained:clone_es}
+INIT=(--set "stages.0.init_from=$CLONE"); [ "$CLONE" = none ] && INIT=()
 . benchmarks/gpu_setup.sh || exit
 RESUME=""; [ -d "$RUN/checkpoints/latest" ] && RESUME=--resume
 ${TRAIN_TIMEOUT:+timeout $TRAIN_TIMEOUT} python3 -m mjx_posture.train --config ${CONFIG:-gpu_warmstart} --out "$RUN" --no-progress --budget-s "$BUDGET" \
-  --checkpoint-every 100000 --set "stages.0.init_from=$CLONE" $RESUME "$@" 2>&1 | grep --line-buffered -v -i warp | tee $OUT/train.log | tail -8
+  --checkpoint-every 100000 "${INIT[@]}" $RESUME "$@" 2>&1 | grep --line-buffered -v -i warp | tee $OUT/train.log | tail -8
 python3 - "$RUN/metrics.csv" <<'P' | tee $OUT/curve.txt
 import csv, sys
 rows = list(csv.DictReader(open(sys.argv[1])))
