@@ -754,6 +754,7 @@ def test_shipped_configs_load():
     for path in paths:
         cfg = C.load(path)
         assert cfg.stages and cfg.num_envs >= 1, path
+        assert cfg.name == path.stem, path  # a config built on a base names itself
         again = C.from_dict(C.TrainConfig, C.to_dict(cfg))
         assert again == cfg, path
     # Shipped with the package: by name or as configs/NAME.yaml from any directory.
