@@ -260,6 +260,11 @@ def builtin_configs() -> list[str]:
     return sorted(p.stem for p in BUILTIN_CONFIGS.glob("*.yaml"))
 
 
+def _yaml_name(name: str) -> str:
+    """A config's file name: ``name`` as it is if it ends in .yaml or .yml, else with .yaml."""
+    return name if name.endswith((".yaml", ".yml")) else name + ".yaml"
+
+
 def config_path(path: str | Path) -> Path:
     """``path`` if it is a file; else the shipped config of that name (``smoke``,
     ``smoke.yaml`` and ``configs/smoke.yaml`` all name it), so the README's commands
@@ -267,8 +272,7 @@ def config_path(path: str | Path) -> Path:
     path = Path(path)
     if path.is_file():
         return path
-    name = path.name if path.suffix in (".yaml", ".yml") else path.name + ".yaml"
-    shipped = BUILTIN_CONFIGS / name
+    shipped = BUILTIN_CONFIGS / _yaml_name(path.name)
     if path.parent in (Path("."), Path("configs")) and shipped.is_file():
         return shipped
     raise ConfigError(f"config file {str(path)!r} does not exist; built-in configs: "
@@ -305,7 +309,7 @@ def _read_with_base(path: Path, chain: tuple[Path, ...]) -> dict:
     if not isinstance(name, str) or not name:
         raise ConfigError(f"{path}: base: expected the name of a config file or of a built-in "
                           f"config ({', '.join(builtin_configs())}), got {name!r}")
-    beside = path.parent / (name if name.endswith((".yaml", ".yml")) else name + ".yaml")
+    beside = path.parent / _yaml_name(name)
     try:
         base = beside if beside.is_file() else config_path(name)
     except ConfigError as e:
