@@ -7,15 +7,16 @@
 # (env.obs_estimator: kinematic) and every training episode draws its perception sigma
 # from U[0, 0.04]. configs/cpu_anchor_iterative_refined_kin.yaml is the same change at
 # the 2-core CPU's scale (RESULTS.md, issue 12). Five seeds: 311 s of training chunks on
-# one H200 (2026-12-24, RESULTS.md), but on a bare machine the setup and compile took over
-# 5 minutes, so give the first command a short budget and run it again: gpu_warmstart.sh
-# resumes from latest on the warm machine. (On a slower-compiling H100 host the first
-# command did not finish the compile in 570 s; the pose fit has traced as XLA dots since,
-# which cuts the chunk's start 2.8x for an H100 target: BENCHMARKS.md. Not yet on a
-# card.) It starts stage 0 from $CLONE, so name the clone:
+# one H200, 323 s on one H100 (2026-12-24, RESULTS.md). On a bare machine the setup and
+# the compile take minutes, so give the first command a short budget (60 s: 265 s for the
+# whole first command on the H100), then run it again with the rest: gpu_warmstart.sh
+# resumes from latest on the warm machine. It starts stage 0 from $CLONE, so name the clone:
+#   export MJX_POSTURE_CACHE=/tmp/mjxcache
+#   TRAIN_TIMEOUT=570 CONFIG=anchor_iterative_refined_kin CLONE=pretrained:clone_kin EVAL_CKPTS="" \
+#     CKPTS_BACK=none bash benchmarks/gpu_warmstart.sh runs/h100_kin 60 --seeds 5
 #   TRAIN_TIMEOUT=560 CONFIG=anchor_iterative_refined_kin CLONE=pretrained:clone_kin EVAL_CKPTS="" \
 #     CKPTS_BACK="iterative_best_median10 refine_best_reward" \
-#     bash benchmarks/gpu_warmstart.sh runs/a_iterative_kin 150 --seeds 5    # twice
+#     bash benchmarks/gpu_warmstart.sh runs/h100_kin 450 --seeds 5
 name: anchor_iterative_refined_kin
 base: anchor_iterative_refined
 env:
