@@ -299,26 +299,37 @@ def load(path: str | Path, overrides: Sequence[str] = ()) -> TrainConfig:
 
 def _read_with_base(path: Path, chain: tuple[Path, ...]) -> dict:
     """``path``'s YAML mapping merged onto its ``base:``'s, recursively."""
+    return read_with_base(path, config_path, lambda base, child, where: _merge(TrainConfig, base, child, where),
+                          builtin_configs, what="TrainConfig fields", chain=chain)
+
+
+def read_with_base(path: Path, resolve, merge, names, what: str, chain: tuple[Path, ...] = ()) -> dict:
+    """``path``'s YAML mapping, merged onto the one its ``base: NAME`` names, recursively.
+
+    NAME is a file beside ``path`` or what ``resolve(NAME)`` finds (a shipped config);
+    ``merge(base, child, where)`` combines two raw mappings; ``names()`` lists the
+    shipped configs for the error messages; ``what`` says what the top level holds.
+    Shared by the DDPG configs and the PPO ones (:mod:`mjx_posture.learn.ppo`)."""
     data = yaml.safe_load(path.read_text()) or {}
     if not isinstance(data, Mapping):
-        raise ConfigError(f"{path}: the top level must be a mapping of TrainConfig fields")
+        raise ConfigError(f"{path}: the top level must be a mapping of {what}")
     data = dict(data)
     if "base" not in data:
         return data
     name = data.pop("base")
     if not isinstance(name, str) or not name:
         raise ConfigError(f"{path}: base: expected the name of a config file or of a built-in "
-                          f"config ({', '.join(builtin_configs())}), got {name!r}")
+                          f"config ({', '.join(names())}), got {name!r}")
     beside = path.parent / _yaml_name(name)
     try:
-        base = beside if beside.is_file() else config_path(name)
-    except ConfigError as e:
+        base = beside if beside.is_file() else resolve(name)
+    except (ConfigError, SystemExit) as e:
         raise ConfigError(f"{path}: base: {e}") from None
     chain = chain + (path.resolve(),)
     if base.resolve() in chain:
         raise ConfigError(f"{path}: base: {name!r} leads back to itself "
                           f"({' -> '.join(p.name for p in chain + (base.resolve(),))})")
-    return _merge(TrainConfig, _read_with_base(base, chain), data, str(path))
+    return merge(read_with_base(base, resolve, merge, names, what, chain), data, str(path))
 
 
 def _merge(cls, base: Mapping, child: Mapping, where: str) -> dict:

@@ -815,6 +815,26 @@ def test_config_base_errors_name_the_field(tmp_path, text, match):
         C.load(tmp_path / "loop.yaml")
 
 
+def test_ppo_config_base_merges_sections(tmp_path):
+    """A PPO config states its change on a base (read without Brax; load_config then
+    checks every key against Brax's functions, tests/test_ppo.py)."""
+    from mjx_posture.learn import ppo
+
+    default = ppo.read_config("default")
+    (tmp_path / "small.yaml").write_text("base: default\nppo: {num_envs: 64}\nenv: {obs_noise: 0.01}\n")
+    (tmp_path / "smaller.yaml").write_text("base: small\nppo: {batch_size: 8}\n")
+    got = ppo.read_config(tmp_path / "smaller.yaml")
+    want = {**default, "env": {**default["env"], "obs_noise": 0.01},
+            "ppo": {**default["ppo"], "num_envs": 64, "batch_size": 8}}
+    assert got == want and ppo.read_config("default") == default
+    (tmp_path / "loop.yaml").write_text("base: loop\n")
+    with pytest.raises(SystemExit, match=r"base: 'loop' leads back to itself"):
+        ppo.read_config(tmp_path / "loop.yaml")
+    (tmp_path / "nobase.yaml").write_text("base: nope\n")
+    with pytest.raises(SystemExit, match="base: --config 'nope': no such file; built-in PPO configs: actor_from_clone, default"):
+        ppo.read_config(tmp_path / "nobase.yaml")
+
+
 @pytest.mark.parametrize("override,match", [
     ("ddpg.batchsize=3", r"unknown key 'ddpg.batchsize'.*allowed.*batch_size"),
     ("ddpg.batch_size=big", r"ddpg.batch_size: expected an integer"),

@@ -91,24 +91,55 @@ def _brax():
     return ppo_train, ppo_networks
 
 
+def _shipped_dir() -> Path:
+    from mjx_posture.config import BUILTIN_CONFIGS
+
+    return BUILTIN_CONFIGS / "ppo"
+
+
 def config_path(path) -> Path:
     """``path`` if it is a file, else the shipped PPO config of that name
     (``configs/ppo/NAME.yaml``)."""
-    from mjx_posture.config import BUILTIN_CONFIGS
-
     if Path(path).is_file():
         return Path(path)
-    shipped = BUILTIN_CONFIGS / "ppo" / (Path(path).stem + ".yaml")
+    shipped = _shipped_dir() / (Path(path).stem + ".yaml")
     if shipped.is_file():
         return shipped
-    names = sorted(p.stem for p in (BUILTIN_CONFIGS / "ppo").glob("*.yaml"))
+    names = sorted(p.stem for p in _shipped_dir().glob("*.yaml"))
     raise SystemExit(f"--config {str(path)!r}: no such file; built-in PPO configs: {', '.join(names)}")
 
 
+def _merge_sections(base: dict, child: dict, where: str) -> dict:
+    """``child``'s sections onto ``base``'s, key by key; a section's values replace the base's."""
+    out = {k: (dict(v) if isinstance(v, dict) else v) for k, v in base.items()}
+    for section, values in child.items():
+        if isinstance(values, dict) and isinstance(out.get(section), dict):
+            out[section].update(values)
+        else:
+            out[section] = values
+    return out
+
+
+def read_config(path) -> dict:
+    """The config file's sections as written, merged onto its ``base:`` chain (no checks:
+    :func:`load_config` checks them; this needs no Brax)."""
+    from mjx_posture import config_io
+
+    try:
+        return config_io.read_with_base(config_path(path), config_path, _merge_sections,
+                                        lambda: sorted(p.stem for p in _shipped_dir().glob("*.yaml")),
+                                        what=f"sections ({', '.join(SECTIONS)})")
+    except ValueError as e:
+        raise SystemExit(str(e)) from None
+
+
 def load_config(path, overrides=()) -> dict:
-    """The config as a dict of the three sections, with ``--set`` overrides applied and
-    every key checked against the function it is passed to."""
-    cfg = yaml.safe_load(config_path(path).read_text()) or {}
+    """The config as a dict of the four sections, with ``--set`` overrides applied and
+    every key checked against the function it is passed to. A file may start from
+    another with ``base: NAME`` (a file beside it or a shipped PPO config) and state only
+    its change: each section merges key by key into the base's (``ppo.json`` keeps the
+    whole result)."""
+    cfg = read_config(path)
     bad = sorted(set(cfg) - set(SECTIONS))
     if bad:
         raise SystemExit(f"{path}: unknown section(s) {bad}; allowed: {', '.join(SECTIONS)}")
