@@ -198,8 +198,8 @@ def test_evaluate_run_batches_seeds_on_request(const_evaluator, monkeypatch, cap
     monkeypatch.setattr(evaluate, "load_agent", lambda run, ck: (
         const_evaluator.agent, actors, None, EnvConfig(), 7, {"value": [1.0, -np.inf, 2.0]}))
 
-    def evaluator(env, agent, horizon, block, devices):
-        assert (horizon, block, devices) == (HORIZON, CONST_BLOCK, 1)
+    def evaluator(env, agent, horizon, block, devices, cache=None):
+        assert (horizon, block, devices, cache) == (HORIZON, CONST_BLOCK, 1, None)
         return const_evaluator
 
     monkeypatch.setattr(evaluate, "Evaluator", evaluator)
@@ -428,6 +428,45 @@ def test_the_passive_body_is_the_reference(tmp_path):
     assert res["meta"]["checkpoint"] == "passive" and res["meta"]["n_tests"] == 10 + 6
     with pytest.raises(SystemExit):  # one agent source at a time
         evaluate.parse_args(["--passive", "--pretrained", "--out", str(tmp_path)])
+
+
+def test_a_killed_evaluation_resumes_from_its_finished_blocks(tmp_path, monkeypatch):
+    # The passive body's drop protocol (10 tests) in blocks of 4: 3 blocks, each kept in
+    # OUT/.blocks as it finishes. Killed before results.json, the blocks stay; --resume
+    # reads them back instead of running them (one is marked to show it), and the folder
+    # goes once results.json is written. Without --resume nothing is read back.
+    from mjx_posture.eval import evaluate
+
+    out = tmp_path / "p"
+    argv = ["--passive", "--protocol", "drop", "--horizon", str(HORIZON), "--per-condition", "1",
+            "--seeds", "10638", "--block", "4", "--episode-seconds", "0", "--no-figures", "--out", str(out)]
+
+    def killed(*a, **k):
+        raise KeyboardInterrupt
+
+    with monkeypatch.context() as m:
+        m.setattr(evaluate, "_write_results", killed)
+        with pytest.raises(KeyboardInterrupt):
+            evaluate.main(argv)
+    blocks = sorted((out / ".blocks").glob("*.npz"))
+    assert len(blocks) == 3 and not (out / "results.json").exists()
+    with np.load(blocks[0]) as f:
+        standing, code = f["standing"], f["code"]
+    np.savez(blocks[0], standing=standing + 100.0, code=code)
+
+    def standing_of(res):
+        return [v for c in res["protocols"]["drop"]["conditions"].values() for v in c["standing"]]
+
+    assert evaluate.main(argv + ["--resume"]) == 0
+    res = json.loads((out / "results.json").read_text())["passive"]
+    assert res["meta"]["resumed_blocks"] == 3 and not (out / ".blocks").exists()
+    marked = standing_of(res)
+    assert sum(v > 100 for v in marked) == 4  # the marked block's four tests
+    assert evaluate.main(argv) == 0
+    res = json.loads((out / "results.json").read_text())["passive"]
+    fresh = standing_of(res)
+    assert "resumed_blocks" not in res["meta"] and max(fresh) < 1.5
+    assert sorted(v - 100 if v > 100 else v for v in marked) == pytest.approx(sorted(fresh), abs=1e-5)  # float32 + 100
 
 
 def test_shipping_an_agent_keeps_its_parameters_exactly(smoke_run, tmp_path, capsys):

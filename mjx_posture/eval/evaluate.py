@@ -6,6 +6,7 @@
     python -m mjx_posture.evaluate --pretrained [NAME] ... --out DIR
     python -m mjx_posture.evaluate --passive ... --out DIR
     python -m mjx_posture.evaluate --pool A/results.json B/results.json [--name NAME] --out DIR
+    python -m mjx_posture.evaluate ... --out DIR --resume   # a killed evaluation goes on
 
 A run is a training run (``mjx_posture.train``), an ES run (``mjx_posture.learn.es``: its
 ``controller.npz``) or a Brax PPO run (``mjx_posture.learn.ppo``: its deterministic policy);
@@ -22,7 +23,9 @@ or the horizon if it never does. A test that ends in a non-finite or physically
 implausible state is *broken*: it never counts as standing time, is counted per
 condition (``nonfinite``, ``implausible``), and makes ``--strict`` exit with status 3. Every test runs over the paper's
 five test seeds {10638, 12190, 12944, 13734, 14798}; a seed fixes the random draws of its
-tests (drop heights within a bin, inclinations, noise).
+tests (drop heights within a bin, inclinations, noise). Each finished block is kept in
+``DIR/.blocks`` until ``results.json`` is written, and ``--resume`` reads those back
+(:mod:`mjx_posture.eval.block_cache`).
 
 Protocols (``n`` = ``--per-condition`` draws per condition and seed):
 
@@ -108,6 +111,9 @@ def parse_args(argv=None):
                     help="length of each agent's recorded example episode (figures, export; "
                          "default 20); 0 records none (on a GPU: one compile and episode less)")
     ap.add_argument("--out", type=Path, required=True, help="output directory")
+    ap.add_argument("--resume", action="store_true",
+                    help="reuse the test blocks that an earlier, killed evaluate with the same "
+                         "--out finished (DIR/.blocks; same agent, tests and code), and run the rest")
     ap.add_argument("--no-compile-cache", action="store_true",
                     help="do not use the persistent XLA compilation cache (~/.cache/mjx_posture)")
     ap.add_argument("--no-figures", action="store_true")
@@ -140,8 +146,9 @@ def batch_seeds(option: str, platform: str) -> bool:
     return platform == "gpu" if option == "auto" else option == "on"
 
 
-def evaluate_run(run: Path, checkpoint: str, protocols, args, label_prefix: str):
-    """Evaluate every training seed of a run; returns {label: result} and episodes."""
+def evaluate_run(run: Path, checkpoint: str, protocols, args, label_prefix: str, cache=None):
+    """Evaluate every training seed of a run; returns {label: result} and episodes.
+    ``cache`` (an :class:`~mjx_posture.eval.block_cache.BlockCache`) keeps finished blocks."""
     import jax
     import jax.numpy as jnp
 
@@ -154,7 +161,7 @@ def evaluate_run(run: Path, checkpoint: str, protocols, args, label_prefix: str)
     # On a CPU one test per block, or one per device when the tests are split.
     block = args.block or (default_block() if devices == 1 else max(default_block(), devices))
     try:
-        ev = Evaluator(env, agent, args.horizon, block=block, devices=devices)
+        ev = Evaluator(env, agent, args.horizon, block=block, devices=devices, cache=cache)
     except ValueError as e:
         raise SystemExit(f"error: {e}") from None
     tests = build_trials(protocols, args.per_condition, tuple(args.seeds))
@@ -176,15 +183,16 @@ def evaluate_run(run: Path, checkpoint: str, protocols, args, label_prefix: str)
         print(f"{labels[s]}: {len(tests)} tests ({', '.join(protocols)}), horizon {args.horizon:g} s ...",
               file=sys.stderr, flush=True)
 
-    times = {}  # seed -> (standing, broken, wall s)
+    times = {}  # seed -> (standing, broken, wall s, blocks read back from the cache)
+    hits = lambda: 0 if cache is None else cache.hits  # noqa: E731
     if batched:
         for s in seeds:
             started(s)
-        t0 = time.perf_counter()
+        t0, h0 = time.perf_counter(), hits()
         st, broken = ev.standing_times_seeds(jax.tree_util.tree_map(lambda x: x[seeds], actors),
                                              jax.tree_util.tree_map(lambda x: x[seeds], norm), tests)
         wall = (time.perf_counter() - t0) / len(seeds)  # each seed's share of the batch
-        times = {s: (st[i], broken[i], wall) for i, s in enumerate(seeds)}
+        times = {s: (st[i], broken[i], wall, hits() - h0) for i, s in enumerate(seeds)}
     out, episodes = {}, {}
     for s in seeds:
         actor = jax.tree_util.tree_map(lambda x: jnp.asarray(x[s]), actors)
@@ -192,14 +200,15 @@ def evaluate_run(run: Path, checkpoint: str, protocols, args, label_prefix: str)
         label = labels[s]
         if not batched:
             started(s)
-            t0 = time.perf_counter()
+            t0, h0 = time.perf_counter(), hits()
             st, broken = ev.standing_times(actor, nrm, tests)
-            times[s] = (st, broken, time.perf_counter() - t0)
-        st, broken, wall = times[s]
+            times[s] = (st, broken, time.perf_counter() - t0, hits() - h0)
+        st, broken, wall, resumed = times[s]
         ok = broken == 0
         mean = f"{st[ok].mean():.2f} s" if ok.any() else "-"
         print(f"{label}: mean standing {mean} over {ok.sum()} tests; broken: "
-              f"{np.sum(broken == 1)} non-finite, {np.sum(broken == 2)} implausible ({wall:.0f} s)",
+              f"{np.sum(broken == 1)} non-finite, {np.sum(broken == 2)} implausible ({wall:.0f} s"
+              + (f"; {resumed} blocks read back from {cache.folder}" if resumed else "") + ")",
               file=sys.stderr, flush=True)
         out[label] = dict(protocols=summarise(tests, st, broken),
                           meta=dict(run=str(run), checkpoint=meta.get("checkpoint", checkpoint),
@@ -208,7 +217,8 @@ def evaluate_run(run: Path, checkpoint: str, protocols, args, label_prefix: str)
                                     variant=variants[s],
                                     n_tests=len(tests), wall_s=wall,
                                     device=jax.devices()[0].device_kind, horizon=args.horizon,
-                                    **({"batched_seeds": len(seeds)} if batched else {})))
+                                    **({"batched_seeds": len(seeds)} if batched else {}),
+                                    **({"resumed_blocks": resumed} if resumed else {})))
         if args.episode_seconds <= 0:
             continue
         sc = Scenario.make(drop_height=0.02, time_limit=args.episode_seconds)
@@ -282,12 +292,16 @@ def main(argv=None):
         if name not in have:
             raise SystemExit(f"{r}: no checkpoint {name!r}; available: {', '.join(have) or 'none'}")
     args.out.mkdir(parents=True, exist_ok=True)
+    from mjx_posture.eval.block_cache import BlockCache
+
+    cache = BlockCache(args.out / ".blocks", args.resume)
     results, episodes = {}, {}
     for r, name, label in agents:
-        res, eps = evaluate_run(r, name, protocols, args, label)
+        res, eps = evaluate_run(r, name, protocols, args, label, cache)
         results.update(res)
         episodes.update(eps)
     _write_results(args.out, results, args.horizon)
+    cache.finish()
     from mjx_posture.eval import export
 
     for label, ep in episodes.items():

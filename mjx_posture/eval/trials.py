@@ -106,7 +106,7 @@ class Evaluator:
     """
 
     def __init__(self, env, agent, horizon: float, block: int | None = None, chunk: int = 100,
-                 devices: int = 1):
+                 devices: int = 1, cache=None):
         import jax
 
         from mjx_posture import devices as dv
@@ -116,6 +116,7 @@ class Evaluator:
         block = block or default_block()
         mesh = dv.mesh(devices, **{"--block": block})
         self.env, self.agent, self.horizon, self.block = env, agent, horizon, block
+        self.devices, self.cache = devices, cache  # cache: an eval.block_cache.BlockCache
         max_steps = int(round(horizon / env.dt))
         reset_with = jax.vmap(env.reset_with)
 
@@ -164,6 +165,16 @@ class Evaluator:
             valid = jnp.asarray(np.arange(self.block) < len(idx))
             yield idx, (sc, jnp.asarray(keys[take]), valid)
 
+    def _context(self, params, seeds_batched: bool):
+        if self.cache is None:
+            return None
+        return self.cache.context(self.agent, self.env, params, horizon=self.horizon, block=self.block,
+                                  devices=self.devices, seeds_batched=seeds_batched)
+
+    def _cached(self, ctx, block, run):
+        """A block's (standing, code): run, or read back from the cache on a resume."""
+        return run() if ctx is None else self.cache.get_or_run(ctx, block, run)
+
     def standing_times(self, actor, norm, tests: TrialSet) -> tuple[np.ndarray, np.ndarray]:
         """(standing duration (s), broken code) of every test, in blocks of ``self.block``.
 
@@ -172,8 +183,9 @@ class Evaluator:
         of the simulation, not standing time, and :func:`summarise` keeps them apart."""
         n = len(tests)
         out, broken = np.zeros(n), np.zeros(n, int)
+        ctx = self._context((actor, norm), seeds_batched=False)
         for idx, block in self._blocks(tests):
-            st, why, _ = self._run(actor, norm, *block)
+            st, why = self._cached(ctx, block, lambda: self._run(actor, norm, *block)[:2])
             out[idx] = np.asarray(st)[: len(idx)]
             broken[idx] = np.asarray(why)[: len(idx)]
         return out, broken
@@ -190,8 +202,9 @@ class Evaluator:
 
         s, n = jax.tree_util.tree_leaves(actors)[0].shape[0], len(tests)
         out, broken = np.zeros((s, n)), np.zeros((s, n), int)
+        ctx = self._context((actors, norms), seeds_batched=True)
         for idx, block in self._blocks(tests):
-            st, why, _ = self._run_seeds(actors, norms, *block)
+            st, why = self._cached(ctx, block, lambda: self._run_seeds(actors, norms, *block)[:2])
             out[:, idx] = np.asarray(st)[:, : len(idx)]
             broken[:, idx] = np.asarray(why)[:, : len(idx)]
         return out, broken
