@@ -12,6 +12,7 @@ module imports that one's dataclasses, and that one imports this at its end).
 from __future__ import annotations
 
 import dataclasses
+import functools
 import os
 import types
 import typing
@@ -289,18 +290,13 @@ def load(path: str | Path, overrides: Sequence[str] = ()) -> TrainConfig:
     (``stages: {1: {cycle_every: 250}}``), and every other value (a list of stages, a
     distribution, a sweep) replaces the base's. :func:`dump` writes the whole result,
     so a run's ``config.yaml`` never depends on its base."""
-    data = _read_with_base(config_path(path), ())
+    data = read_with_base(config_path(path), config_path, functools.partial(_merge, TrainConfig),
+                          builtin_configs, what="TrainConfig fields")
     # Keys that earlier versions wrote into a run's config.yaml and that meant nothing:
     # dropped, so that those runs still load for evaluation.
     data = {k: v for k, v in data.items() if k not in RETIRED_KEYS}
     cfg = from_dict(TrainConfig, data)
     return apply_overrides(cfg, overrides) if overrides else cfg
-
-
-def _read_with_base(path: Path, chain: tuple[Path, ...]) -> dict:
-    """``path``'s YAML mapping merged onto its ``base:``'s, recursively."""
-    return read_with_base(path, config_path, lambda base, child, where: _merge(TrainConfig, base, child, where),
-                          builtin_configs, what="TrainConfig fields", chain=chain)
 
 
 def read_with_base(path: Path, resolve, merge, names, what: str, chain: tuple[Path, ...] = ()) -> dict:

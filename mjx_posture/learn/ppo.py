@@ -97,6 +97,10 @@ def _shipped_dir() -> Path:
     return BUILTIN_CONFIGS / "ppo"
 
 
+def _shipped_names() -> list[str]:
+    return sorted(p.stem for p in _shipped_dir().glob("*.yaml"))
+
+
 def config_path(path) -> Path:
     """``path`` if it is a file, else the shipped PPO config of that name
     (``configs/ppo/NAME.yaml``)."""
@@ -105,8 +109,7 @@ def config_path(path) -> Path:
     shipped = _shipped_dir() / (Path(path).stem + ".yaml")
     if shipped.is_file():
         return shipped
-    names = sorted(p.stem for p in _shipped_dir().glob("*.yaml"))
-    raise SystemExit(f"--config {str(path)!r}: no such file; built-in PPO configs: {', '.join(names)}")
+    raise SystemExit(f"--config {str(path)!r}: no such file; built-in PPO configs: {', '.join(_shipped_names())}")
 
 
 def _merge_sections(base: dict, child: dict, where: str) -> dict:
@@ -126,8 +129,7 @@ def read_config(path) -> dict:
     from mjx_posture import config_io
 
     try:
-        return config_io.read_with_base(config_path(path), config_path, _merge_sections,
-                                        lambda: sorted(p.stem for p in _shipped_dir().glob("*.yaml")),
+        return config_io.read_with_base(config_path(path), config_path, _merge_sections, _shipped_names,
                                         what=f"sections ({', '.join(SECTIONS)})")
     except ValueError as e:
         raise SystemExit(str(e)) from None
