@@ -319,7 +319,7 @@ def read_with_base(path: Path, resolve, merge, names, what: str, chain: tuple[Pa
     beside = path.parent / _yaml_name(name)
     try:
         base = beside if beside.is_file() else resolve(name)
-    except (ConfigError, SystemExit) as e:
+    except ConfigError as e:
         raise ConfigError(f"{path}: base: {e}") from None
     chain = chain + (path.resolve(),)
     if base.resolve() in chain:

@@ -103,13 +103,15 @@ def _shipped_names() -> list[str]:
 
 def config_path(path) -> Path:
     """``path`` if it is a file, else the shipped PPO config of that name
-    (``configs/ppo/NAME.yaml``)."""
+    (``configs/ppo/NAME.yaml``); a ConfigError names the shipped ones otherwise."""
     if Path(path).is_file():
         return Path(path)
     shipped = _shipped_dir() / (Path(path).stem + ".yaml")
     if shipped.is_file():
         return shipped
-    raise SystemExit(f"--config {str(path)!r}: no such file; built-in PPO configs: {', '.join(_shipped_names())}")
+    from mjx_posture.config import ConfigError
+
+    raise ConfigError(f"--config {str(path)!r}: no such file; built-in PPO configs: {', '.join(_shipped_names())}")
 
 
 def _merge_sections(base: dict, child: dict, where: str) -> dict:
