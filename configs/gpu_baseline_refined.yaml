@@ -1,4 +1,6 @@
-# The baseline schedule at GPU scale (see gpu_iterative_refined.yaml for the settings).
+# The baseline schedule at GPU scale (see gpu_iterative_refined.yaml for the settings and
+# issue 12's run of both; this one's command there, without cycle_every, with
+# gpu_baseline_refined, runs/p_baseline and a 420-s budget).
 name: gpu_baseline_refined
 seed: 107
 num_envs: 4096

@@ -1,6 +1,14 @@
 # Scaled for one GPU: 4096 environments, large batches, several updates per step.
 # Budgets are in env steps (all envs together): with 4096 envs the paper's 3000
 # episodes pass within the first seconds of simulated time.
+# Issue 12 ran it (and gpu_baseline_refined) with five seeds on one H100, 16M + 4M env
+# steps per seed in one command each, ~58 s of training per agent-seed; none stands
+# (1.08-1.30 s after drops), and the Baseline schedule beats this one (RESULTS.md, "At
+# the paper's hyper-parameters"):
+#   CLONE=none CONFIG=gpu_iterative_refined TRAIN_TIMEOUT=525 EVAL_CKPTS="" \
+#     CKPTS_BACK="best_median10 refine_best_reward" bash benchmarks/gpu_warmstart.sh runs/p_iterative 330 \
+#     --seeds 5 --set stages.0.env_steps=16000000 --set stages.1.env_steps=4000000 \
+#     --set stages.0.cycle_every=500 --set ddpg.flat_updates=true --set ddpg.buffer_size=1000000
 name: gpu_iterative_refined
 seed: 107
 num_envs: 4096
