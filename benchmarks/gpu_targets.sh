@@ -12,8 +12,8 @@
 #  4. where the fast variant's update goes: the batch fit and the kernel trace;
 #  5. the training chunk at the defaults (per-leaf updates, float32 networks).
 # STEPS picks and orders them (default "1 2 3 4 5"; steps 1-2 ran on an H100 on
-# 2026-12-24, so STEPS="3 4 5" runs what is still unmeasured there; steps 3-4 ran on an
-# H200 later that day, BENCHMARKS.md). Each env batch
+# 2026-12-24 and steps 1 and 5 in one call on 2026-12-25, so STEPS="3 4" runs what is
+# still unmeasured there; steps 3-4 ran on an H200 on 2026-12-24, BENCHMARKS.md). Each env batch
 # compiles in 30-64 s on the lent hosts (the slower H100 host: 55-64 s), hence the
 # limits. Repo root, cp312 wheels in .whl/, OUT set.
 . benchmarks/gpu_setup.sh || exit
