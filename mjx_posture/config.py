@@ -184,9 +184,9 @@ class DDPGConfig:
     ou_theta: float = 0.15
     max_grad_norm: float = 0.0  # 0: no clipping
     # Ours, a speed option (mjx_posture.learn.flat): each call's gradient updates hold the
-    # parameters, targets and Adam moments as one vector per network, a few elementwise
-    # kernels per update instead of a few per parameter leaf. Same values to float32
-    # rounding; slower on a CPU at one update per step (the conversion per call).
+    # parameters, targets and Adam moments as one vector per network through the training
+    # chunk, a few elementwise kernels per update instead of a few per parameter leaf.
+    # Same values to float32 rounding; slower on a CPU at one update per step.
     flat_updates: bool = False
     # TD3's departures from the paper's DDPG (Fujimoto et al. 2018), each off by default:
     twin_critics: bool = False  # clipped double-Q: two critics, targets take the smaller

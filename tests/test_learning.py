@@ -363,12 +363,12 @@ def test_td3_options_twin_critics_target_noise_and_policy_delay():
     assert _same(pu(p0, jax.random.PRNGKey(2)), pu(p0, jax.random.PRNGKey(4)))  # DDPG draws nothing
 
 
-def _tiny_agent_and_batch(anchored=None, **ddpg):
+def _tiny_agent_and_batch(anchored=None, obs_groups=None, **ddpg):
     env = PointReach()
     net = C.from_dict(NetworkConfig, dict(observer_sizes=[16], num_policies=2, policy_hidden=16,
                                           coordinator_hidden=16, critic_sizes=[32], normalize_obs=False))
     agent = DDPG(C.DDPGConfig(batch_size=16, actor_lr=1e-2, critic_lr=1e-2, **ddpg), net,
-                 env.obs_groups, env.observation_size, env.action_size, anchored=anchored)
+                 obs_groups or env.obs_groups, env.observation_size, env.action_size, anchored=anchored)
     k = jax.random.split(jax.random.PRNGKey(1), 3)
     B, n_obs, n_act = 16, env.observation_size, env.action_size
     batch = replay.Transition(jax.random.normal(k[0], (B, n_obs)), jax.random.uniform(k[1], (B, n_act)),
@@ -381,15 +381,29 @@ def test_flat_updates_are_the_tree_updates_in_a_row():
     during DDPG.update_many) gives DDPG.update's tree updates one after another, to float32
     rounding; the tree state goes through the vectors and back exactly, and what a stage
     freezes stays bit-identical."""
-    opts = dict(twin_critics=True, policy_delay=2, max_grad_norm=1.0)
+    # observation groups of unequal widths (3 and 1), so that the actor's vector, in the
+    # stacked form its batched products read, holds padding rows of the first observer layer
+    opts = dict(twin_critics=True, policy_delay=2, max_grad_norm=1.0,
+                obs_groups={"wide": slice(0, 3), "narrow": slice(3, 4)})
     tree, ts0, batch = _tiny_agent_and_batch(**opts)
     flat, ts0_flat, _ = _tiny_agent_and_batch(flat_updates=True, **opts)
     assert _same(ts0, ts0_flat)
     us = UpdateState.of(ts0, flat.actor_layout, flat.critic_layout)
-    assert us.actor.shape == (num_params(ts0.actor),) and us.critic.shape == (num_params(ts0.critic),)
+    padding = 2 * 16  # the narrow group's first kernel: 2 zero rows of 16 to the wide one's 3
+    assert us.actor.shape == (num_params(ts0.actor) + padding,)
+    assert us.critic.shape == (num_params(ts0.critic),)
     assert us.actor_opt[1][0].mu.shape == us.actor.shape  # Adam's moments, one vector too
     back = us.into(ts0, flat.actor_layout, flat.critic_layout)
     assert jax.tree_util.tree_structure(back) == jax.tree_util.tree_structure(ts0) and _same(back, ts0)
+    laid = flat.to_layout(ts0)  # the training chunk's form between control steps
+    assert laid.actor.shape == us.actor.shape and _same(flat.to_trees(laid), ts0)
+    np.testing.assert_array_equal(flat.q_value(laid, batch.obs, batch.action),
+                                  tree.q_value(ts0, batch.obs, batch.action))
+    form = flat.actor_layout.view(us.actor)  # what the network reads: stacked, padded
+    assert form["observers"]["dense_0"]["kernel"].shape == (2, 3, 16)
+    assert form["policies"]["dense_0"]["kernel"].shape == (2, 16 * 2, 16)
+    np.testing.assert_array_equal(flat.policy(form, ts0.norm, batch.obs),
+                                  tree.policy(ts0.actor, ts0.norm, batch.obs))
 
     spec = schedule.StageSpec.from_config(StageConfig(cycle_policies=True, cycle_every=1))
     actives = schedule.active_policy(spec, jnp.arange(3), 2)
@@ -402,6 +416,10 @@ def test_flat_updates_are_the_tree_updates_in_a_row():
         ts, m = one(ts, actives[i])
         metrics.append(m)
     assert int(got.updates) == int(ts.updates) == 3
+    got_laid, _ = jax.jit(lambda ts, spec: flat.update_many(ts, batches, spec, actives))(laid, spec)
+    assert got_laid.actor.shape == us.actor.shape  # given in the layout's form: returned so
+    for x, y in zip(jax.tree_util.tree_leaves(flat.to_trees(got_laid)), jax.tree_util.tree_leaves(got)):
+        np.testing.assert_allclose(x, y, rtol=1e-6, atol=1e-7)
     for x, y in zip(jax.tree_util.tree_leaves(got), jax.tree_util.tree_leaves(ts)):
         np.testing.assert_allclose(x, y, rtol=1e-5, atol=1e-6)  # steps of lr = 1e-2
     for k, v in summed.items():

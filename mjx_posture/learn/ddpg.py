@@ -30,7 +30,7 @@ from flax import struct
 from mjx_posture.learn import schedule
 from mjx_posture.learn.flat import UpdateState, layouts
 from mjx_posture.config import PARTS, DDPGConfig, NetworkConfig
-from mjx_posture.learn.networks import Critic, ModularActor
+from mjx_posture.learn.networks import Critic, ModularActor, stack_actor, unstack_actor
 from mjx_posture.learn.replay import Transition
 from mjx_posture.sweep import HParams
 
@@ -103,7 +103,10 @@ class DDPG:
         self.hp = HParams.of(cfg)
         shapes = jax.eval_shape(self._init_params, jax.random.PRNGKey(0))
         self.actor_shapes = shapes[0]  # the actor tree's structure, for its masks
-        self.actor_layout, self.critic_layout = layouts(cfg.flat_updates, *shapes)
+        groups = list(dict(obs_groups).items())
+        self.actor_layout, self.critic_layout = layouts(
+            cfg.flat_updates, *shapes, stack=lambda p: stack_actor(p, groups, net.num_policies),
+            unstack=lambda p: unstack_actor(p, groups, net.num_policies))
 
     def _optimizer(self):
         # optax.adam's own chain with the learning rate left out (a unit step): the rate
@@ -135,8 +138,11 @@ class DDPG:
 
     # ---------------------------------------------------------------------- acting
     def policy(self, actor_params, norm: Normalizer, obs, details: bool = False):
-        """Deterministic action(s) in [0, 1] for raw observation(s)."""
+        """Deterministic action(s) in [0, 1] for raw observation(s); ``actor_params`` the
+        tree or its stacked form (:func:`~mjx_posture.learn.networks.stack_actor`)."""
         x = norm(obs) if self.net.normalize_obs else obs
+        if isinstance(actor_params, jax.Array):  # the update layout's vector (to_layout)
+            actor_params = self.actor_layout.view(actor_params)
         return self.actor.apply({"params": actor_params}, x, return_details=details)
 
     def explore(self, ts: TrainState, obs, noise, key, random_actions, details: bool = False,
@@ -168,12 +174,30 @@ class DDPG:
     def _q_all(self, critic_params, norm, obs, act):
         """Q of every critic: (2, ...) with twin critics, else (...)."""
         x = norm(obs) if self.net.normalize_obs else obs
+        if isinstance(critic_params, jax.Array):  # the update layout's vector (to_layout)
+            critic_params = self.critic_layout.view(critic_params)
         apply = lambda p: self.critic.apply({"params": p}, x, act)  # noqa: E731
         return jax.vmap(apply)(critic_params) if self.cfg.twin_critics else apply(critic_params)
 
     def _q(self, critic_params, norm, obs, act):
         q = self._q_all(critic_params, norm, obs, act)
         return q[0] if self.cfg.twin_critics else q
+
+    def to_layout(self, ts: TrainState) -> TrainState:
+        """``ts`` with its networks, targets and Adam's moments in the update layout's form:
+        one vector each with ``ddpg.flat_updates``, else ``ts`` itself. The training chunk
+        carries this form from one control step to the next; :meth:`explore`,
+        :meth:`q_value` and :meth:`update_many` take it and ``update_many`` returns it.
+        Checkpoints and every other reader take the trees (:meth:`to_trees`)."""
+        return UpdateState.of(ts, self.actor_layout, self.critic_layout).fields(ts)
+
+    def to_trees(self, ts: TrainState) -> TrainState:
+        """The inverse of :meth:`to_layout` (exact: the vectors are the trees' elements)."""
+        if not isinstance(ts.actor, jax.Array):
+            return ts
+        us = UpdateState(ts.actor, ts.critic, ts.actor_target, ts.critic_target, ts.actor_opt,
+                         ts.critic_opt, ts.updates)
+        return us.into(ts, self.actor_layout, self.critic_layout)
 
     def update(self, ts: TrainState, batch: Transition, spec: schedule.StageSpec, active, key=None,
                hp: HParams | None = None):
@@ -191,7 +215,8 @@ class DDPG:
         batches, active sub-policies and (optional) target-noise keys stacked on a leading
         axis; ``prepare`` (e.g. a sharding constraint) is applied to each batch. With
         ``ddpg.flat_updates`` the networks are one vector each from the first update to
-        the last (:mod:`~mjx_posture.learn.flat`). Returns the new state and each metric
+        the last (:mod:`~mjx_posture.learn.flat`); ``ts`` may come in that form already
+        (:meth:`to_layout`), and then goes out in it. Returns the new state and each metric
         of :meth:`update` summed over the updates.
 
         ``enabled`` (a traced bool scalar) gates them all: where it is off, the state
@@ -211,6 +236,8 @@ class DDPG:
         zero = {k: jnp.zeros(()) for k in METRICS}
         us = UpdateState.of(ts, self.actor_layout, self.critic_layout)
         (us, acc), _ = jax.lax.scan(one, (us, zero), (batches, actives, keys))
+        if isinstance(ts.actor, jax.Array):  # given in the layout's form: returned so
+            return us.fields(ts), acc
         return us.into(ts, self.actor_layout, self.critic_layout), acc
 
     def _step(self, us: UpdateState, norm: Normalizer, anchor, batch: Transition,
@@ -218,7 +245,7 @@ class DDPG:
         c = self.cfg
         hp = self.hp if hp is None else hp
         A, C = self.actor_layout, self.critic_layout
-        next_a = self.policy(A.unravel(us.actor_target), norm, batch.next_obs)
+        next_a = self.policy(A.view(us.actor_target), norm, batch.next_obs)
         if key is None and c.target_noise > 0:
             raise ValueError("ddpg.target_noise > 0: update() needs a key for the target noise")
         if key is not None:
@@ -249,7 +276,7 @@ class DDPG:
         critic_tree = C.unravel(critic)
 
         def actor_loss(p):
-            a = self.policy(A.unravel(p), norm, batch.obs)
+            a = self.policy(A.view(p), norm, batch.obs)
             q = self._q(critic_tree, norm, batch.obs, a)
             bc = jnp.sum(w * jnp.mean((a - batch.action) ** 2, axis=-1))
             drift = jnp.zeros(())

@@ -11,7 +11,11 @@ elementwise step is one kernel over the vector, the networks read it through one
 and their gradients come back through one concatenate.
 
 Either way the :class:`~mjx_posture.learn.ddpg.TrainState` between calls is a tree of
-named arrays, so checkpoints and every reader of ``ts.actor`` are unchanged. The two
+named arrays, so checkpoints and every reader of ``ts.actor`` are unchanged. Inside a
+training chunk the state stays in the vectors from one control step to the next
+(:meth:`~mjx_posture.learn.ddpg.DDPG.to_layout`): joining the trees into them and splitting
+them back at every step cost some 360 kernels per control step of issue 10's chunk
+compiled for a GPU (BENCHMARKS.md). The two
 layouts compute the same arithmetic and agree to float32 rounding (XLA fuses and orders
 the two programs differently; a test bounds the difference).
 """
@@ -38,6 +42,10 @@ class TreeLayout:
 
     def unravel(self, x):
         return x
+
+    def view(self, x):
+        """What the network reads (the tree, or a layout's own form of it)."""
+        return self.unravel(x)
 
     def mask(self, mask_tree):
         """A per-leaf tree of bool scalars in this layout's form."""
@@ -94,6 +102,8 @@ class Layout(TreeLayout):
         self._leaf_of = np.repeat(np.arange(len(self.sizes), dtype=dtype), self.sizes)
 
     def ravel(self, tree) -> jax.Array:
+        if self.is_params(tree):  # already this layout's vector
+            return tree
         return jnp.concatenate([jnp.ravel(x) for x in jax.tree_util.tree_leaves(tree)])
 
     def unravel(self, flat: jax.Array):
@@ -113,10 +123,55 @@ class Layout(TreeLayout):
         return isinstance(x, jax.Array) and x.shape == (self.size,)
 
 
-def layouts(flat: bool, actor_params, critic_params):
-    """(actor layout, critic layout) for parameter trees (or their shapes)."""
-    cls = Layout if flat else TreeLayout
-    return cls(actor_params), cls(critic_params)
+class StackedLayout(Layout):
+    """The modular actor as one vector in the form its batched products read
+    (:func:`~mjx_posture.learn.networks.stack_actor`: the observers' and the sub-policies'
+    layers stacked, the observers' first kernels zero-padded), so that an update hands the
+    network its weights as slices of the vector, with no stack or pad of its own. The
+    padding rows get zero gradients, so they stay zero and change nothing.
+
+    ``stack(tree)`` and ``unstack(stacked)`` convert between the parameter tree and that
+    form; the vector's elements follow the stacked form's leaves in flatten order."""
+
+    def __init__(self, params, stack, unstack):
+        self.stack, self.unstack = stack, unstack
+        self.treedef = jax.tree_util.tree_structure(params)
+        leaves = jax.tree_util.tree_leaves(params)
+        # Each element's leaf of the tree, for the masks: leaf i's elements marked i + 1
+        # and put in the stacked form, where the padding reads 0 and takes the leaf of the
+        # real element before it (the last row of the same group's kernel).
+        marks = [np.full(x.shape, i + 1, np.int32) for i, x in enumerate(leaves)]
+        with jax.ensure_compile_time_eval():
+            form = stack(jax.tree_util.tree_unflatten(self.treedef, marks))
+        form_leaves, self.form_def = jax.tree_util.tree_flatten(form)
+        self.shapes = [tuple(x.shape) for x in form_leaves]
+        self.sizes = [math.prod(s) for s in self.shapes]
+        self.size = sum(self.sizes)
+        mark = np.concatenate([np.ravel(np.asarray(x)) for x in form_leaves])
+        last_real = np.maximum.accumulate(np.where(mark > 0, np.arange(mark.size), 0))
+        self._leaf_of = (mark[last_real] - 1).astype(np.uint8 if len(leaves) < 256 else np.int32)
+
+    def ravel(self, tree) -> jax.Array:
+        if self.is_params(tree):
+            return tree
+        return jnp.concatenate([jnp.ravel(x) for x in jax.tree_util.tree_leaves(self.stack(tree))])
+
+    def view(self, flat: jax.Array):
+        parts = jax.lax.split(flat, self.sizes)
+        return jax.tree_util.tree_unflatten(
+            self.form_def, [x.reshape(shape) for x, shape in zip(parts, self.shapes)])
+
+    def unravel(self, flat: jax.Array):
+        return self.unstack(self.view(flat))
+
+
+def layouts(flat: bool, actor_params, critic_params, stack=None, unstack=None):
+    """(actor layout, critic layout) for parameter trees (or their shapes); with ``flat``
+    and ``stack``/``unstack`` (the actor's stacked form), the actor's vector is in that form."""
+    if not flat:
+        return TreeLayout(actor_params), TreeLayout(critic_params)
+    actor = Layout(actor_params) if stack is None else StackedLayout(actor_params, stack, unstack)
+    return actor, Layout(critic_params)
 
 
 @struct.dataclass
@@ -136,6 +191,13 @@ class UpdateState:
         return UpdateState(actor.ravel(ts.actor), critic.ravel(ts.critic), actor.ravel(ts.actor_target),
                            critic.ravel(ts.critic_target), actor.ravel_opt(ts.actor_opt),
                            critic.ravel_opt(ts.critic_opt), ts.updates)
+
+    def fields(self, ts):
+        """``ts`` holding this state's networks, targets and moments as they are, in the
+        layout's form (:meth:`~mjx_posture.learn.ddpg.DDPG.to_layout`)."""
+        return ts.replace(actor=self.actor, critic=self.critic, actor_target=self.actor_target,
+                          critic_target=self.critic_target, actor_opt=self.actor_opt,
+                          critic_opt=self.critic_opt, updates=self.updates)
 
     def into(self, ts, actor: TreeLayout, critic: TreeLayout):
         """``ts`` with this state's networks, targets, moments and count, as trees."""

@@ -248,10 +248,20 @@ def build(cfg, env=None, mesh=None) -> Learner:
         )
         return carry, stats
 
+    def in_form(carry, form, actor_form):
+        """The carry with its agent state and its best points' actors in another form."""
+        return carry.replace(ts=form(carry.ts), best={n: b.replace(actor=actor_form(b.actor))
+                                                      for n, b in carry.best.items()})
+
     def chunk(carry, plan, hp, sources):
         spec = plan.spec(carry.stage, carry.finished)
+        # The iterations carry the networks in the update layout's form (one vector each
+        # with ddpg.flat_updates), so that no control step joins and splits the trees.
+        A = agent.actor_layout
+        carry = in_form(carry, agent.to_layout, A.ravel)
         carry, stats = jax.lax.scan(lambda c, _: iteration(c, spec, hp), carry, None,
                                     length=cfg.chunk_steps)
+        carry = in_form(carry, agent.to_trees, A.unravel)
         summed = {k: jnp.sum(v, axis=0) for k, v in stats.items()
                   if k not in ("return_max", "standing_max")}
         summed["return_max"] = jnp.max(stats["return_max"])

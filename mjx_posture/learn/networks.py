@@ -17,6 +17,8 @@ Parameter tree top-level names (a contract other code relies on): ``observer_<gr
 ``policy_<k>``, ``coordinator``, ``ptanh``; the critic's is ``critic``. The observers and
 the sub-policies are applied as batched einsums over their stacked parameters (one
 kernel per layer instead of one per module), which gives the same values and gradients.
+The actor also takes its parameters in that stacked form (:func:`stack_actor`), as the
+flat updates hold them, so that no update stacks or pads a weight.
 
 Critic: [obs, action] -> 256 -> 256 -> 256 -> 1 (ReLU).
 
@@ -124,29 +126,32 @@ class ModularActor(nn.Module):
                                     for g, s in self.obs_groups.items()], axis=-1)
         # All observers as one batched MLP: inputs zero-padded to the widest group, and
         # each first-layer kernel padded with zero rows (gradients reach only the real ones).
-        groups = list(self.obs_groups.items())
-        width = max(s.stop - s.start for _, s in groups)
-        x = jnp.stack([jnp.pad(obs[..., s], [(0, 0)] * (obs.ndim - 1) + [(0, width - (s.stop - s.start))])
-                       for _, s in groups], axis=-2)  # (..., G, width)
-        params = [self.observers[g].variables["params"] for g, _ in groups]
+        layers = self._stacked("observers")
+        x = pad_groups(obs, list(self.obs_groups.values()))  # (..., G, width)
         for i in range(len(self.config.observer_sizes)):
-            w = [p[f"dense_{i}"]["kernel"] for p in params]
-            if i == 0:
-                w = [jnp.pad(k, [(0, width - k.shape[0]), (0, 0)]) for k in w]
-            x = jnp.tanh(einsum("...gi,gij->...gj", x, jnp.stack(w), self.config.precision)
-                         + jnp.stack([p[f"dense_{i}"]["bias"] for p in params]))
+            layer = layers[f"dense_{i}"]
+            x = jnp.tanh(einsum("...gi,gij->...gj", x, layer["kernel"], self.config.precision)
+                         + layer["bias"])
         return x.reshape(x.shape[:-2] + (-1,))  # (..., G * 64), the groups' order
 
     def policy_outputs(self, h):
         """(..., K, A): every sub-policy's output, as one batched MLP (two einsums)."""
         if self.is_initializing():
             return jnp.stack([p(h) for p in self.policies], axis=-2)
-        params = [p.variables["params"] for p in self.policies]
-        stack = lambda layer, leaf: jnp.stack([p[layer][leaf] for p in params])  # noqa: E731
+        layers = self._stacked("policies")
         prec = self.config.precision
-        x = jnp.tanh(einsum("...i,kij->...kj", h, stack("dense_0", "kernel"), prec)
-                     + stack("dense_0", "bias"))
-        return einsum("...ki,kij->...kj", x, stack("dense_1", "kernel"), prec) + stack("dense_1", "bias")
+        x = jnp.tanh(einsum("...i,kij->...kj", h, layers["dense_0"]["kernel"], prec)
+                     + layers["dense_0"]["bias"])
+        return einsum("...ki,kij->...kj", x, layers["dense_1"]["kernel"], prec) + layers["dense_1"]["bias"]
+
+    def _stacked(self, part: str):
+        """The observers' or sub-policies' layers stacked as the batched products read them:
+        given so (a :func:`stack_actor` tree, as the flat updates hold them), or stacked
+        here from the per-module parameters."""
+        params = self.variables["params"]
+        if part in params:
+            return params[part]
+        return stack_actor(params, list(self.obs_groups.items()), self.config.num_policies)[part]
 
     def weights(self, h):
         """Coordinator weights: (..., K) or, per muscle, (..., K, A); they sum to 1 over K."""
@@ -181,6 +186,53 @@ class Critic(nn.Module):
         q = MLP(tuple(self.config.critic_sizes) + (1,), activation="relu",
                 final_activation=False, precision=self.config.precision, name="critic")(x)
         return q[..., 0]
+
+
+STACKED = ("observers", "policies")  # the stacked form's names for the batched parts
+
+
+def pad_groups(obs, slices):
+    """(..., G, width): each group's slice of ``obs``, zero-padded to the widest group."""
+    width = max(s.stop - s.start for s in slices)
+    return jnp.stack([jnp.pad(obs[..., s], [(0, 0)] * (obs.ndim - 1) + [(0, width - (s.stop - s.start))])
+                      for s in slices], axis=-2)
+
+
+def stack_actor(params: Mapping, obs_groups: Sequence[tuple[str, slice]], num_policies: int) -> dict:
+    """The actor's parameters in the stacked form: ``observers/dense_i/{kernel, bias}`` with
+    the groups on a leading axis (first-layer kernels zero-padded to the widest group's
+    width), ``policies/dense_j/...`` with the K sub-policies on a leading axis, and the
+    ``coordinator`` and ``ptanh`` as they are. :class:`ModularActor` computes the same
+    values from either form; :func:`unstack_actor` inverts this exactly. One agent's
+    parameters (no leading axes; vmap it over agents)."""
+    obs = [params[f"observer_{g}"] for g, _ in obs_groups]
+    pol = [params[f"policy_{k}"] for k in range(num_policies)]
+    width = max(s.stop - s.start for _, s in obs_groups)
+
+    def kernel(p, layer):
+        k = p[layer]["kernel"]
+        return jnp.pad(k, [(0, width - k.shape[0]), (0, 0)]) if layer == "dense_0" else k
+
+    observers = {layer: {"kernel": jnp.stack([kernel(p, layer) for p in obs]),
+                         "bias": jnp.stack([p[layer]["bias"] for p in obs])} for layer in obs[0]}
+    policies = {layer: {leaf: jnp.stack([p[layer][leaf] for p in pol]) for leaf in pol[0][layer]}
+                for layer in pol[0]}
+    rest = {k: v for k, v in params.items() if not k.startswith(("observer_", "policy_"))}
+    return {**rest, "observers": observers, "policies": policies}
+
+
+def unstack_actor(stacked: Mapping, obs_groups: Sequence[tuple[str, slice]], num_policies: int) -> dict:
+    """The per-module parameter tree (``observer_<group>``, ``policy_<k>``, ...) of a
+    :func:`stack_actor` form."""
+    out = {k: v for k, v in stacked.items() if k not in STACKED}
+    for i, (g, s) in enumerate(obs_groups):
+        out[f"observer_{g}"] = {
+            layer: {"kernel": p["kernel"][i, :s.stop - s.start] if layer == "dense_0" else p["kernel"][i],
+                    "bias": p["bias"][i]} for layer, p in stacked["observers"].items()}
+    for k in range(num_policies):
+        out[f"policy_{k}"] = {layer: {leaf: v[k] for leaf, v in p.items()}
+                              for layer, p in stacked["policies"].items()}
+    return out
 
 
 def actor_part(name: str) -> str:
