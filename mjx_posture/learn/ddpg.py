@@ -141,8 +141,7 @@ class DDPG:
         """Deterministic action(s) in [0, 1] for raw observation(s); ``actor_params`` the
         tree or its stacked form (:func:`~mjx_posture.learn.networks.stack_actor`)."""
         x = norm(obs) if self.net.normalize_obs else obs
-        if isinstance(actor_params, jax.Array):  # the update layout's vector (to_layout)
-            actor_params = self.actor_layout.view(actor_params)
+        actor_params = self.actor_layout.view(actor_params)  # a vector (to_layout) read as its form
         return self.actor.apply({"params": actor_params}, x, return_details=details)
 
     def explore(self, ts: TrainState, obs, noise, key, random_actions, details: bool = False,
@@ -174,8 +173,7 @@ class DDPG:
     def _q_all(self, critic_params, norm, obs, act):
         """Q of every critic: (2, ...) with twin critics, else (...)."""
         x = norm(obs) if self.net.normalize_obs else obs
-        if isinstance(critic_params, jax.Array):  # the update layout's vector (to_layout)
-            critic_params = self.critic_layout.view(critic_params)
+        critic_params = self.critic_layout.view(critic_params)  # a vector (to_layout) read as its form
         apply = lambda p: self.critic.apply({"params": p}, x, act)  # noqa: E731
         return jax.vmap(apply)(critic_params) if self.cfg.twin_critics else apply(critic_params)
 
@@ -193,11 +191,8 @@ class DDPG:
 
     def to_trees(self, ts: TrainState) -> TrainState:
         """The inverse of :meth:`to_layout` (exact: the vectors are the trees' elements)."""
-        if not isinstance(ts.actor, jax.Array):
-            return ts
-        us = UpdateState(ts.actor, ts.critic, ts.actor_target, ts.critic_target, ts.actor_opt,
-                         ts.critic_opt, ts.updates)
-        return us.into(ts, self.actor_layout, self.critic_layout)
+        return UpdateState.of(ts, self.actor_layout, self.critic_layout).into(
+            ts, self.actor_layout, self.critic_layout)
 
     def update(self, ts: TrainState, batch: Transition, spec: schedule.StageSpec, active, key=None,
                hp: HParams | None = None):
@@ -236,7 +231,7 @@ class DDPG:
         zero = {k: jnp.zeros(()) for k in METRICS}
         us = UpdateState.of(ts, self.actor_layout, self.critic_layout)
         (us, acc), _ = jax.lax.scan(one, (us, zero), (batches, actives, keys))
-        if isinstance(ts.actor, jax.Array):  # given in the layout's form: returned so
+        if self.actor_layout.is_params(ts.actor):  # given in the layout's form: returned so
             return us.fields(ts), acc
         return us.into(ts, self.actor_layout, self.critic_layout), acc
 

@@ -87,31 +87,43 @@ class TreeLayout:
         return jax.tree_util.tree_map(keep, new_state, old_state, is_leaf=self.is_params)
 
 
-class Layout(TreeLayout):
-    """The networks as one vector each, leaves in flatten order (``ddpg.flat_updates``)."""
+def _index_dtype(leaves: int):
+    return np.uint8 if leaves < 256 else np.int32
 
-    def __init__(self, params):
+
+class Layout(TreeLayout):
+    """The networks as one vector each, leaves in flatten order (``ddpg.flat_updates``).
+    ``form``: the tree whose leaves the vector holds, if not the parameter tree itself
+    (:class:`StackedLayout`); :meth:`view` gives it back."""
+
+    def __init__(self, params, form=None):
         super().__init__(params)
-        leaves = jax.tree_util.tree_leaves(params)
+        leaves, self.form_def = jax.tree_util.tree_flatten(params if form is None else form)
         self.shapes = [tuple(x.shape) for x in leaves]
         self.sizes = [math.prod(s) for s in self.shapes]
         self.size = sum(self.sizes)
         # element -> leaf index, for the masks: one gather from the per-leaf table (a
         # concatenate of broadcasts would be a kernel per leaf)
-        dtype = np.uint8 if len(self.sizes) < 256 else np.int32
-        self._leaf_of = np.repeat(np.arange(len(self.sizes), dtype=dtype), self.sizes)
+        self._leaf_of = np.repeat(np.arange(len(self.sizes), dtype=_index_dtype(len(self.sizes))),
+                                  self.sizes)
 
     def ravel(self, tree) -> jax.Array:
         if self.is_params(tree):  # already this layout's vector
             return tree
         return jnp.concatenate([jnp.ravel(x) for x in jax.tree_util.tree_leaves(tree)])
 
-    def unravel(self, flat: jax.Array):
+    def view(self, flat):
+        """The vector as the tree of its form; anything else (a tree) as it is."""
+        if not self.is_params(flat):
+            return flat
         # lax.split, whose transpose is one concatenate (gradients through slices would be
         # a pad of the whole vector per leaf, summed).
         parts = jax.lax.split(flat, self.sizes)
         return jax.tree_util.tree_unflatten(
-            self.treedef, [x.reshape(shape) for x, shape in zip(parts, self.shapes)])
+            self.form_def, [x.reshape(shape) for x, shape in zip(parts, self.shapes)])
+
+    def unravel(self, flat: jax.Array):
+        return self.view(flat)
 
     def mask(self, mask_tree) -> jax.Array:
         return jnp.stack(jax.tree_util.tree_leaves(mask_tree))[self._leaf_of]
@@ -135,31 +147,20 @@ class StackedLayout(Layout):
 
     def __init__(self, params, stack, unstack):
         self.stack, self.unstack = stack, unstack
-        self.treedef = jax.tree_util.tree_structure(params)
-        leaves = jax.tree_util.tree_leaves(params)
+        leaves, treedef = jax.tree_util.tree_flatten(params)
         # Each element's leaf of the tree, for the masks: leaf i's elements marked i + 1
         # and put in the stacked form, where the padding reads 0 and takes the leaf of the
         # real element before it (the last row of the same group's kernel).
         marks = [np.full(x.shape, i + 1, np.int32) for i, x in enumerate(leaves)]
         with jax.ensure_compile_time_eval():
-            form = stack(jax.tree_util.tree_unflatten(self.treedef, marks))
-        form_leaves, self.form_def = jax.tree_util.tree_flatten(form)
-        self.shapes = [tuple(x.shape) for x in form_leaves]
-        self.sizes = [math.prod(s) for s in self.shapes]
-        self.size = sum(self.sizes)
-        mark = np.concatenate([np.ravel(np.asarray(x)) for x in form_leaves])
+            form = stack(jax.tree_util.tree_unflatten(treedef, marks))
+        super().__init__(params, form)
+        mark = np.concatenate([np.ravel(np.asarray(x)) for x in jax.tree_util.tree_leaves(form)])
         last_real = np.maximum.accumulate(np.where(mark > 0, np.arange(mark.size), 0))
-        self._leaf_of = (mark[last_real] - 1).astype(np.uint8 if len(leaves) < 256 else np.int32)
+        self._leaf_of = (mark[last_real] - 1).astype(_index_dtype(len(leaves)))
 
     def ravel(self, tree) -> jax.Array:
-        if self.is_params(tree):
-            return tree
-        return jnp.concatenate([jnp.ravel(x) for x in jax.tree_util.tree_leaves(self.stack(tree))])
-
-    def view(self, flat: jax.Array):
-        parts = jax.lax.split(flat, self.sizes)
-        return jax.tree_util.tree_unflatten(
-            self.form_def, [x.reshape(shape) for x, shape in zip(parts, self.shapes)])
+        return super().ravel(tree if self.is_params(tree) else self.stack(tree))
 
     def unravel(self, flat: jax.Array):
         return self.unstack(self.view(flat))

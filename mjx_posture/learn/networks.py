@@ -151,7 +151,9 @@ class ModularActor(nn.Module):
         params = self.variables["params"]
         if part in params:
             return params[part]
-        return stack_actor(params, list(self.obs_groups.items()), self.config.num_policies)[part]
+        if part == "observers":
+            return _stack_observers(params, list(self.obs_groups.items()))
+        return _stack_policies(params, self.config.num_policies)
 
     def weights(self, h):
         """Coordinator weights: (..., K) or, per muscle, (..., K, A); they sum to 1 over K."""
@@ -198,6 +200,24 @@ def pad_groups(obs, slices):
                       for s in slices], axis=-2)
 
 
+def _stack_observers(params: Mapping, obs_groups: Sequence[tuple[str, slice]]) -> dict:
+    obs = [params[f"observer_{g}"] for g, _ in obs_groups]
+    width = max(s.stop - s.start for _, s in obs_groups)
+
+    def kernel(p, layer):
+        k = p[layer]["kernel"]
+        return jnp.pad(k, [(0, width - k.shape[0]), (0, 0)]) if layer == "dense_0" else k
+
+    return {layer: {"kernel": jnp.stack([kernel(p, layer) for p in obs]),
+                    "bias": jnp.stack([p[layer]["bias"] for p in obs])} for layer in obs[0]}
+
+
+def _stack_policies(params: Mapping, num_policies: int) -> dict:
+    pol = [params[f"policy_{k}"] for k in range(num_policies)]
+    return {layer: {leaf: jnp.stack([p[layer][leaf] for p in pol]) for leaf in pol[0][layer]}
+            for layer in pol[0]}
+
+
 def stack_actor(params: Mapping, obs_groups: Sequence[tuple[str, slice]], num_policies: int) -> dict:
     """The actor's parameters in the stacked form: ``observers/dense_i/{kernel, bias}`` with
     the groups on a leading axis (first-layer kernels zero-padded to the widest group's
@@ -205,20 +225,9 @@ def stack_actor(params: Mapping, obs_groups: Sequence[tuple[str, slice]], num_po
     ``coordinator`` and ``ptanh`` as they are. :class:`ModularActor` computes the same
     values from either form; :func:`unstack_actor` inverts this exactly. One agent's
     parameters (no leading axes; vmap it over agents)."""
-    obs = [params[f"observer_{g}"] for g, _ in obs_groups]
-    pol = [params[f"policy_{k}"] for k in range(num_policies)]
-    width = max(s.stop - s.start for _, s in obs_groups)
-
-    def kernel(p, layer):
-        k = p[layer]["kernel"]
-        return jnp.pad(k, [(0, width - k.shape[0]), (0, 0)]) if layer == "dense_0" else k
-
-    observers = {layer: {"kernel": jnp.stack([kernel(p, layer) for p in obs]),
-                         "bias": jnp.stack([p[layer]["bias"] for p in obs])} for layer in obs[0]}
-    policies = {layer: {leaf: jnp.stack([p[layer][leaf] for p in pol]) for leaf in pol[0][layer]}
-                for layer in pol[0]}
     rest = {k: v for k, v in params.items() if not k.startswith(("observer_", "policy_"))}
-    return {**rest, "observers": observers, "policies": policies}
+    return {**rest, "observers": _stack_observers(params, obs_groups),
+            "policies": _stack_policies(params, num_policies)}
 
 
 def unstack_actor(stacked: Mapping, obs_groups: Sequence[tuple[str, slice]], num_policies: int) -> dict:
