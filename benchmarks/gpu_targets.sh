@@ -11,12 +11,11 @@
 #     default): what the pin costs, same code, same card;
 #  4. where the fast variant's update goes: the batch fit and the kernel trace;
 #  5. the training chunk at the defaults (per-leaf updates, float32 networks).
-# STEPS picks and orders them (default "1 2 3 4 5"; steps 1-2 ran on an H100 on
-# 2026-12-24 and steps 1 and 5 in one call on 2026-12-25, so STEPS="3 4" runs what is
+# STEPS picks and orders them (default "1 2 3 4 5"; on an H100, steps 1-2 ran on
+# 2026-12-24, steps 1 and 5 in one call and step 3 on 2026-12-25, so STEPS=4 runs what is
 # still unmeasured there; steps 3-4 ran on an H200 on 2026-12-24, BENCHMARKS.md). Step 1
-# has not run since the chunk's kernel cut of e6967cf (counted without a card, -8.2 %
-# per control step; BENCHMARKS.md, "Issue 10's training chunk without a card"): STEPS=1
-# on an H100 times it against the 1,186 updates/s of 2026-12-25. Each env batch
+# after the chunk's kernel cut of e6967cf: 1,245 updates/s on an H100 against 1,174 for
+# the code before it in the same call (benchmarks/gpu_chunk_new_old.sh). Each env batch
 # compiles in 30-64 s on the lent hosts (the slower H100 host: 55-64 s), hence the
 # limits. Repo root, cp312 wheels in .whl/, OUT set.
 . benchmarks/gpu_setup.sh || exit
