@@ -21,6 +21,7 @@ not a GPU.
 Examples:
   python benchmarks/chunk_compile_gpu.py --config anchor_iterative_refined_kin --seeds 5
   python benchmarks/chunk_compile_gpu.py --config anchor_iterative_refined_kin --seeds 5 --estimator-contractions unrolled
+  python benchmarks/chunk_compile_gpu.py --config configs/iterative.yaml --seeds 1 --no-seed-axis
 """
 
 from __future__ import annotations
@@ -36,7 +37,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 import kernel_count as kc  # noqa: E402
 
 
-def measure(cfg, seeds: int, target: str, estimator_form: str | None) -> dict:
+def measure(cfg, seeds: int, target: str, estimator_form: str | None, seed_axis: bool = True) -> dict:
     import jax
     from jax.sharding import SingleDeviceSharding
 
@@ -55,9 +56,14 @@ def measure(cfg, seeds: int, target: str, estimator_form: str | None) -> dict:
     with ct.contractions("unrolled"):  # what a GPU host traces
         t0 = time.perf_counter()
         learner = build(cfg)
-        carry = jax.eval_shape(jax.vmap(learner.init), jax.random.split(jax.random.PRNGKey(0), seeds))
-        hp = jax.tree_util.tree_map(lambda x: jax.numpy.stack([x] * seeds), sw.HParams.of(cfg.ddpg))
-        chunk = jax.jit(jax.vmap(learner.chunk, in_axes=(0, None, 0, 0)))
+        if seed_axis:  # as the trainer runs it: vmapped over the seeds, one of them included
+            carry = jax.eval_shape(jax.vmap(learner.init), jax.random.split(jax.random.PRNGKey(0), seeds))
+            hp = jax.tree_util.tree_map(lambda x: jax.numpy.stack([x] * seeds), sw.HParams.of(cfg.ddpg))
+            chunk = jax.jit(jax.vmap(learner.chunk, in_axes=(0, None, 0, 0)))
+        else:  # one agent's chunk as it is, for what the seeds' axis of size 1 costs
+            carry = jax.eval_shape(learner.init, jax.random.PRNGKey(0))
+            hp = sw.HParams.of(cfg.ddpg)
+            chunk = jax.jit(learner.chunk)
         t1 = time.perf_counter()
         traced = chunk.trace(spec(carry), spec(learner.plan), spec(hp), {})
         t2 = time.perf_counter()
@@ -66,7 +72,7 @@ def measure(cfg, seeds: int, target: str, estimator_form: str | None) -> dict:
         compiled = lowered.compile()
         t4 = time.perf_counter()
     hlo = compiled.as_text()
-    return dict(seeds=seeds, obs_estimator=cfg.env.obs_estimator,
+    return dict(seeds=seeds, seed_axis=seed_axis, obs_estimator=cfg.env.obs_estimator,
                 estimator_contractions=estimation.CONTRACTIONS, build_s=t1 - t0,
                 trace_s=t2 - t1, lower_s=t3 - t2, compile_s=t4 - t3,
                 hlo_lines=hlo.count("\n"), kernels_per_chunk=kc.count_hlo(hlo)["kernels"])
@@ -81,10 +87,14 @@ def main(argv=None):
                     help=f"the card: one of {sorted(kc.TARGETS)} or a GpuTargetConfig text file")
     ap.add_argument("--estimator-contractions", choices=["einsum", "unrolled"], default=None,
                     help="the pose fit's contraction form (default: the package's)")
+    ap.add_argument("--no-seed-axis", action="store_true",
+                    help="compile one agent's chunk without the seeds' vmap (needs --seeds 1)")
     ap.add_argument("--out", type=Path, help="write results JSON here")
     args = ap.parse_args(argv)
     if args.seeds < 1:
         ap.error(f"--seeds must be >= 1 (got {args.seeds})")
+    if args.no_seed_axis and args.seeds != 1:
+        ap.error(f"--no-seed-axis compiles one agent: it needs --seeds 1 (got {args.seeds})")
     kc.prepare_environment()
     import jax
     import mujoco
@@ -95,7 +105,7 @@ def main(argv=None):
     info = dict(target=args.target, jax=jax.__version__, mujoco=mujoco.__version__,
                 config=args.config, overrides=args.overrides, command=" ".join(sys.argv),
                 host_cpus=os.cpu_count())
-    row = measure(cfg, args.seeds, args.target, args.estimator_contractions)
+    row = measure(cfg, args.seeds, args.target, args.estimator_contractions, not args.no_seed_axis)
     print(json.dumps(row), flush=True)
     if args.out:
         args.out.parent.mkdir(parents=True, exist_ok=True)

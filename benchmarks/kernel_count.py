@@ -219,19 +219,25 @@ def env_kernels(device, batch: int, steps: int, substeps: int, rigid_body: str,
                 kernels_per_physics_step=out["kernels"] / (steps * substeps), **out)
 
 
-def update_kernels(device, cfg, batch_size: int, updates: int, overrides: list[str]) -> dict:
+def update_kernels(device, cfg, batch_size: int, updates: int, overrides: list[str],
+                   seeds: int = 0) -> dict:
     """Kernels per DDPG gradient update, as ``update_profile.py`` times them (the paper's
-    actor and critic, one fixed batch, ``updates`` updates in one compiled call)."""
+    actor and critic, one fixed batch, ``updates`` updates in one compiled call); with
+    ``seeds`` >= 1, that many agents' updates vmapped, as the trainer runs its seeds."""
     import jax
+    import jax.numpy as jnp
 
     sys.path.insert(0, str(Path(__file__).resolve().parent))
     from update_profile import build_update
 
     jax.config.update("jax_default_matmul_precision", cfg.matmul_precision)  # as train does
     run, ts, batch = build_update(cfg, batch_size, updates, "base", anchored=False)
+    if seeds:
+        ts = jax.tree_util.tree_map(lambda x: jnp.stack([x] * seeds), ts)
+        run = jax.vmap(run, in_axes=(0, None))
     compiled, seconds = compile_for(device, run, ts, batch)
     out = count_hlo(compiled.as_text())
-    return dict(program="update", batch=batch_size, updates=updates, overrides=overrides,
+    return dict(program="update", batch=batch_size, updates=updates, overrides=overrides, seeds=seeds,
                 compile_s=seconds, kernels_per_update=out["kernels"] / updates, **out)
 
 
@@ -255,6 +261,8 @@ def main(argv=None):
     ap.add_argument("--set", dest="overrides", action="append", default=[],
                     help="update: config overrides, e.g. ddpg.flat_updates=true")
     ap.add_argument("--updates", type=int, default=10, help="update: updates per compiled call")
+    ap.add_argument("--seeds", type=int, default=0,
+                    help="update: agents vmapped as the trainer's seeds (0: one, no vmap)")
     ap.add_argument("--out", type=Path, help="write results JSON here")
     args = ap.parse_args(argv)
     prepare_environment()
@@ -274,12 +282,13 @@ def main(argv=None):
 
         cfg = C.load(args.config, args.overrides)
         for batch in args.batch:
-            rows.append(update_kernels(device, cfg, batch, args.updates, args.overrides))
+            rows.append(update_kernels(device, cfg, batch, args.updates, args.overrides, args.seeds))
             print(json.dumps({k: v for k, v in rows[-1].items() if k != "by_opcode"}), flush=True)
-        print(f"| {info['target']} | batch | overrides | kernels per update |")
-        print("|---|---:|---|---:|")
+        print(f"| {info['target']} | batch | seeds vmapped | overrides | kernels per update |")
+        print("|---|---:|---:|---|---:|")
         for r in rows:
-            print(f"| | {r['batch']} | {' '.join(r['overrides']) or '-'} | {r['kernels_per_update']:.1f} |")
+            print(f"| | {r['batch']} | {r['seeds'] or '-'} | {' '.join(r['overrides']) or '-'} | "
+                  f"{r['kernels_per_update']:.1f} |")
         _write(args.out, info, rows)
         return
     for batch in args.batch:

@@ -20,7 +20,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 from env_throughput import machine_info  # noqa: E402
 
 
-def bench(cfg, repeats: int, devices: int) -> dict:
+def bench(cfg, repeats: int, devices: int, seeds: int = 1) -> dict:
     import jax
     import numpy as np
 
@@ -29,8 +29,8 @@ def bench(cfg, repeats: int, devices: int) -> dict:
 
     mesh = make_mesh(devices, cfg.num_envs, cfg.ddpg.batch_size)
     learner = build(cfg, mesh=mesh)
-    keys = jax.random.PRNGKey(0)[None]
-    hp = jax.tree_util.tree_map(lambda x: x[None], sw.HParams.of(cfg.ddpg))
+    keys = jax.random.split(jax.random.PRNGKey(0), seeds)  # the trainer's seeds' vmap, 1 included
+    hp = jax.tree_util.tree_map(lambda x: jax.numpy.stack([x] * seeds), sw.HParams.of(cfg.ddpg))
     sh = None if mesh is None else carry_shardings(jax.eval_shape(jax.vmap(learner.init), keys), mesh)
     carry = jax.jit(jax.vmap(learner.init), out_shardings=sh)(keys)
     t0 = time.perf_counter()
@@ -49,8 +49,8 @@ def bench(cfg, repeats: int, devices: int) -> dict:
         times.append(time.perf_counter() - t0)
         ups.append(int(np.asarray(stats["updates"]).sum()))
     t = statistics.median(times)
-    n_steps = cfg.num_envs * cfg.chunk_steps
-    return dict(num_envs=cfg.num_envs, batch_size=cfg.ddpg.batch_size, devices=devices,
+    n_steps = cfg.num_envs * cfg.chunk_steps * seeds  # all seeds' (updates/s too)
+    return dict(num_envs=cfg.num_envs, seeds=seeds, batch_size=cfg.ddpg.batch_size, devices=devices,
                 updates_per_step=cfg.ddpg.updates_per_step, chunk_steps=cfg.chunk_steps,
                 buffer_size=cfg.ddpg.buffer_size,
                 compile_s=compile_s, seconds=t, env_steps_per_s=n_steps / t,
@@ -69,8 +69,12 @@ def main(argv=None):
     ap.add_argument("--repeats", type=int, default=3)
     ap.add_argument("--set", dest="overrides", action="append", default=[])
     ap.add_argument("--devices", type=int, default=1, help="shard envs/replay/batches over N devices")
+    ap.add_argument("--seeds", type=int, default=1,
+                    help="agents vmapped as train --seeds; env steps/s and updates/s are all of theirs")
     ap.add_argument("--out", type=Path)
     args = ap.parse_args(argv)
+    if args.seeds < 1:
+        ap.error(f"--seeds must be >= 1 (got {args.seeds})")
     from mjx_posture.devices import setup_host_devices
 
     setup_host_devices(args.devices)
@@ -84,15 +88,15 @@ def main(argv=None):
         buf = max(cfg.ddpg.buffer_size, cfg.ddpg.batch_size, n * args.chunk_steps * 2)
         cfg = C.apply_overrides(cfg, [f"ddpg.warmup_steps={n}", f"ddpg.buffer_size={buf}"])
         jax.config.update("jax_default_matmul_precision", cfg.matmul_precision)  # as train does
-        r = bench(cfg, args.repeats, args.devices)
+        r = bench(cfg, args.repeats, args.devices, args.seeds)
         r.update(config=str(args.config), matmul_precision=cfg.matmul_precision,
                  network_precision=cfg.network.precision)
         rows.append(r)
         print(json.dumps(r), flush=True)
-    print("| config | devices | envs | batch | updates/step | env steps/s | updates/s | compile s |")
-    print("|---|---:|---:|---:|---:|---:|---:|---:|")
+    print("| config | devices | seeds | envs | batch | updates/step | env steps/s | updates/s | compile s |")
+    print("|---|---:|---:|---:|---:|---:|---:|---:|---:|")
     for r in rows:
-        print(f"| {Path(r['config']).name} | {r['devices']} | {r['num_envs']} | {r['batch_size']} | {r['updates_per_step']} | "
+        print(f"| {Path(r['config']).name} | {r['devices']} | {r['seeds']} | {r['num_envs']} | {r['batch_size']} | {r['updates_per_step']} | "
               f"{r['env_steps_per_s']:,.0f} | {r['updates_per_s']:,.0f} | {r['compile_s']:.1f} |")
     if args.out:
         args.out.parent.mkdir(parents=True, exist_ok=True)
