@@ -11,8 +11,8 @@
 #     default): what the pin costs, same code, same card;
 #  4. where the fast variant's update goes: the batch fit and the kernel trace;
 #  5. the training chunk at the defaults (per-leaf updates, float32 networks);
-#  6. step 1 with ddpg.paired_forwards (counted without a card: -2.6 % kernels at one
-#     seed; BENCHMARKS.md, "Paired forward passes");
+#  6. step 1 with ddpg.paired_forwards (counted without a card: -13.2 % kernels per
+#     chunk; BENCHMARKS.md, "Paired forward passes");
 #  7. issue 12's 5-seed GPU recipe's chunk (anchor_iterative_refined_kin), paired
 #     forwards off then on (counted: -17 % kernels).
 # STEPS picks and orders them (default "1 2 3 4 5"; 6 and 7 only when named; on an H100, steps 1-2 ran on

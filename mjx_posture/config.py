@@ -192,7 +192,8 @@ class DDPGConfig:
     # actors (and the anchor, if any) as one batched forward pass, and the target and
     # online critics as another, where XLA would launch each product once per network.
     # The same arithmetic to float32 rounding; the backward pass also runs over the
-    # target's half (zeros), so whether it pays is the card's to say (BENCHMARKS.md).
+    # target's half (zeros), so whether it pays is the card's to say (BENCHMARKS.md). A
+    # one-agent run with it compiles its chunk without the agents' axis (learner.over_agents).
     paired_forwards: bool = False
     # TD3's departures from the paper's DDPG (Fujimoto et al. 2018), each off by default:
     twin_critics: bool = False  # clipped double-Q: two critics, targets take the smaller

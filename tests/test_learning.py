@@ -941,3 +941,24 @@ def test_monte_carlo_diagnostic_is_the_discounted_return_of_each_episode():
     assert float(st["mc_return_sum"]) == pytest.approx(1 + 0.5 * 2 + 0.25 * 3)
     assert float(mc.ret[1]) == pytest.approx(1.0)  # env 1 restarted after breaking
     assert float(st["entropy_sum"]) == pytest.approx(2 * np.log(8), rel=1e-5)
+
+
+def test_over_agents_drops_only_a_single_agents_axis():
+    """learner.over_agents is jax.vmap over the agents' axis; with drop_single and one
+    agent it indexes the axis away and puts it back: the same values and shapes."""
+    from mjx_posture.learn.learner import over_agents
+
+    def fn(state, plan, extra):
+        return dict(x=state["x"] * plan + extra), state["x"].sum()
+
+    state, extra = {"x": jnp.arange(6.0).reshape(1, 2, 3)}, jnp.ones((1, 3))
+    axes = (0, None, 0)
+    want = jax.vmap(fn, in_axes=axes)(state, 2.0, extra)
+    got = jax.jit(over_agents(fn, 1, axes, drop_single=True))(state, 2.0, extra)
+    assert jax.tree_util.tree_structure(got) == jax.tree_util.tree_structure(want)
+    for g, w in zip(jax.tree_util.tree_leaves(got), jax.tree_util.tree_leaves(want)):
+        assert g.shape == w.shape
+        np.testing.assert_array_equal(g, w)
+    two = {"x": jnp.arange(12.0).reshape(2, 2, 3)}
+    vm = over_agents(fn, 2, axes, drop_single=True)  # several agents: the vmap itself
+    np.testing.assert_array_equal(vm(two, 2.0, jnp.ones((2, 3)))[1], jnp.array([15.0, 51.0]))
