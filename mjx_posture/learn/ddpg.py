@@ -236,14 +236,12 @@ class DDPG:
             return us.fields(ts), acc
         return us.into(ts, self.actor_layout, self.critic_layout), acc
 
-    def _pair(self, apply, frozen, online, *inputs):
-        """``apply(params, *inputs)`` of several networks as one batched computation
-        (``ddpg.paired_forwards``): member 0 is ``frozen[0]``, member 1 ``online``, then
-        the rest of ``frozen`` (vectors, no gradient); member ``i`` reads each input's
-        ``[i]``. XLA then launches each product once for all of them."""
-        members = [jax.lax.stop_gradient(v) for v in frozen]
-        both = jnp.stack(members[:1] + [online] + members[1:])
-        return jax.vmap(apply)(both, *inputs)
+    @staticmethod
+    def _paired(apply, members, *inputs):
+        """``apply(params, *inputs)`` of several networks (vectors) as one batched
+        computation, member ``i`` reading each input's ``[i]`` (``ddpg.paired_forwards``):
+        XLA then launches each product once for all of them."""
+        return jax.vmap(apply)(jnp.stack(members), *inputs)
 
     def _step(self, us: UpdateState, norm: Normalizer, anchor, batch: Transition,
               spec: schedule.StageSpec, active, key, hp, enabled=None):
@@ -252,10 +250,12 @@ class DDPG:
         A, C = self.actor_layout, self.critic_layout
         paired = c.paired_forwards
         if paired:  # the target actor on s', the online actor (and the anchor) on s, at once
-            frozen = [us.actor_target] + ([A.ravel(anchor)] if self.anchored else [])
-            obs = jnp.stack([batch.next_obs, batch.obs] + [batch.obs] * (len(frozen) - 1))
-            acts, actor_vjp = jax.vjp(
-                lambda p: self._pair(lambda v, o: self.policy(v, norm, o), frozen, p, obs), us.actor)
+            sg = jax.lax.stop_gradient
+            # the anchor is loop-invariant: XLA joins it into its vector once per chunk
+            anchors = [sg(A.ravel(anchor))] if self.anchored else []
+            obs = jnp.stack([batch.next_obs, batch.obs] + [batch.obs] * len(anchors))
+            acts, actor_vjp = jax.vjp(lambda p: self._paired(
+                lambda v, o: self.policy(v, norm, o), [sg(us.actor_target), p] + anchors, obs), us.actor)
             next_a, a_pi = acts[0], acts[1]
             a0 = acts[2] if self.anchored else None
         else:
@@ -281,8 +281,8 @@ class DDPG:
             obs_c, act_c = jnp.stack([batch.next_obs, batch.obs]), jnp.stack([next_a, batch.action])
 
             def critic_loss(p):
-                q_next, q = self._pair(lambda v, o, a: self._q_all(v, norm, o, a),
-                                       [us.critic_target], p, obs_c, act_c)
+                q_next, q = self._paired(lambda v, o, a: self._q_all(v, norm, o, a),
+                                         [jax.lax.stop_gradient(us.critic_target), p], obs_c, act_c)
                 loss = jnp.sum(w * (q - td_target(q_next)) ** 2)  # summed over twin critics
                 return loss, (q[0] if c.twin_critics else q)
         else:
