@@ -42,7 +42,7 @@ def measure(cfg, seeds: int, target: str, estimator_form: str | None, seed_axis:
     from jax.sharding import SingleDeviceSharding
 
     from mjx_posture import sweep as sw
-    from mjx_posture.learn.learner import build, over_agents
+    from mjx_posture.learn.learner import build
     from mjx_posture.sim import contraction as ct
     from mjx_posture.sim import estimation
 
@@ -56,10 +56,10 @@ def measure(cfg, seeds: int, target: str, estimator_form: str | None, seed_axis:
     with ct.contractions("unrolled"):  # what a GPU host traces
         t0 = time.perf_counter()
         learner = build(cfg)
-        if seed_axis:  # as the trainer runs it (over_agents: one seed's axis dropped where it costs)
+        if seed_axis:  # as the trainer runs it: vmapped over the seeds, one of them included
             carry = jax.eval_shape(jax.vmap(learner.init), jax.random.split(jax.random.PRNGKey(0), seeds))
             hp = jax.tree_util.tree_map(lambda x: jax.numpy.stack([x] * seeds), sw.HParams.of(cfg.ddpg))
-            chunk = jax.jit(over_agents(learner.chunk, seeds, (0, None, 0, 0), cfg.ddpg.paired_forwards))
+            chunk = jax.jit(jax.vmap(learner.chunk, in_axes=(0, None, 0, 0)))
         else:  # one agent's chunk as it is, for what the seeds' axis of size 1 costs
             carry = jax.eval_shape(learner.init, jax.random.PRNGKey(0))
             hp = sw.HParams.of(cfg.ddpg)
@@ -88,8 +88,7 @@ def main(argv=None):
     ap.add_argument("--estimator-contractions", choices=["einsum", "unrolled"], default=None,
                     help="the pose fit's contraction form (default: the package's)")
     ap.add_argument("--no-seed-axis", action="store_true",
-                    help="compile one agent's chunk without the seeds' vmap, whatever the config "
-                    "(needs --seeds 1)")
+                    help="compile one agent's chunk without the seeds' vmap (needs --seeds 1)")
     ap.add_argument("--out", type=Path, help="write results JSON here")
     args = ap.parse_args(argv)
     if args.seeds < 1:

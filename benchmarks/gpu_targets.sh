@@ -10,18 +10,15 @@
 #  3. the env at 4096 and 16384 with the float32 pin removed (--physics-precision
 #     default): what the pin costs, same code, same card;
 #  4. where the fast variant's update goes: the batch fit and the kernel trace;
-#  5. the training chunk at the defaults (per-leaf updates, float32 networks);
-#  6. step 1 with ddpg.paired_forwards (counted without a card: -13.2 % kernels per
-#     chunk; BENCHMARKS.md, "Paired forward passes");
-#  7. issue 12's 5-seed GPU recipe's chunk (anchor_iterative_refined_kin), paired
-#     forwards off then on (counted: -17 % kernels).
-# STEPS picks and orders them (default "1 2 3 4 5"; 6 and 7 only when named; on an H100, steps 1-2 ran on
+#  5. the training chunk at the defaults (per-leaf updates, float32 networks).
+# STEPS picks and orders them (default "1 2 3 4 5"; on an H100, steps 1-2 ran on
 # 2026-12-24, steps 1 and 5 in one call and step 3 on 2026-12-25, so STEPS=4 runs what is
 # still unmeasured there; steps 3-4 ran on an H200 on 2026-12-24, BENCHMARKS.md). Step 1
 # after the chunk's kernel cut of e6967cf: 1,245 updates/s on an H100 against 1,174 for
 # the code before it in the same call (benchmarks/gpu_chunk_new_old.sh). Each env batch
 # compiles in 30-64 s on the lent hosts (the slower H100 host: 55-64 s), hence the
-# limits. Repo root, cp312 wheels in .whl/, OUT set.
+# limits. Step 1 again on 2026-12-25 (fourth session): 1,243 (BENCHMARKS.md, where the
+# paired forward passes, timed beside it and slower, were since removed). Repo root, cp312 wheels in .whl/, OUT set.
 . benchmarks/gpu_setup.sh || exit
 . benchmarks/gpu_throughput_commands.sh
 step1() { timeout 170 python3 $T $FAST --out $OUT/train_b4096_flat_bf16.json 2>&1 | q; }
@@ -37,14 +34,7 @@ step4() {
     | grep -E '^\{"(variant|fit)|_per_update|busy_fraction' | head -20
 }
 step5() { timeout 170 python3 $T --out $OUT/train_b4096_leaf.json 2>&1 | q; }
-step6() { timeout 170 python3 $T $FAST --set ddpg.paired_forwards=true --out $OUT/train_b4096_flat_bf16_paired.json 2>&1 | q; }
-step7() {
-  K="benchmarks/train_throughput.py --config configs/anchor_iterative_refined_kin.yaml --envs 512 --chunk-steps 50 --seeds 5 --repeats 2"
-  for p in false true; do
-    timeout 240 python3 $K --set ddpg.paired_forwards=$p --out $OUT/train_kin_5seeds_paired_$p.json 2>&1 | q
-  done
-}
 for s in ${STEPS:-1 2 3 4 5}; do
-  case $s in 1|2|3|4|5|6|7) step$s ;; *) echo "STEPS: unknown step $s (allowed: 1 2 3 4 5 6 7)" >&2; exit 2 ;; esac
+  case $s in 1|2|3|4|5) step$s ;; *) echo "STEPS: unknown step $s (allowed: 1 2 3 4 5)" >&2; exit 2 ;; esac
 done
 ls $OUT

@@ -25,7 +25,7 @@ def bench(cfg, repeats: int, devices: int, seeds: int = 1) -> dict:
     import numpy as np
 
     from mjx_posture import sweep as sw
-    from mjx_posture.learn.learner import build, carry_shardings, make_mesh, over_agents
+    from mjx_posture.learn.learner import build, carry_shardings, make_mesh
 
     mesh = make_mesh(devices, cfg.num_envs, cfg.ddpg.batch_size)
     learner = build(cfg, mesh=mesh)
@@ -34,8 +34,7 @@ def bench(cfg, repeats: int, devices: int, seeds: int = 1) -> dict:
     sh = None if mesh is None else carry_shardings(jax.eval_shape(jax.vmap(learner.init), keys), mesh)
     carry = jax.jit(jax.vmap(learner.init), out_shardings=sh)(keys)
     t0 = time.perf_counter()
-    chunk = over_agents(learner.chunk, seeds, (0, None, 0, 0), cfg.ddpg.paired_forwards)  # as the trainer
-    fn = jax.jit(chunk, donate_argnums=0,
+    fn = jax.jit(jax.vmap(learner.chunk, in_axes=(0, None, 0, 0)), donate_argnums=0,
                  in_shardings=None if sh is None else (sh, None, None, None),
                  out_shardings=None if sh is None else (sh, None, None)).lower(carry, learner.plan, hp, {}).compile()
     compile_s = time.perf_counter() - t0

@@ -188,13 +188,6 @@ class DDPGConfig:
     # chunk, a few elementwise kernels per update instead of a few per parameter leaf.
     # Same values to float32 rounding; slower on a CPU at one update per step.
     flat_updates: bool = False
-    # Ours, a speed option on top of flat_updates: each update runs the target and online
-    # actors (and the anchor, if any) as one batched forward pass, and the target and
-    # online critics as another, where XLA would launch each product once per network.
-    # The same arithmetic to float32 rounding; the backward pass also runs over the
-    # target's half (zeros), so whether it pays is the card's to say (BENCHMARKS.md). A
-    # one-agent run with it compiles its chunk without the agents' axis (learner.over_agents).
-    paired_forwards: bool = False
     # TD3's departures from the paper's DDPG (Fujimoto et al. 2018), each off by default:
     twin_critics: bool = False  # clipped double-Q: two critics, targets take the smaller
     target_noise: float = 0.0  # target policy smoothing: Gaussian std on the target action
@@ -329,9 +322,6 @@ def validate(obj, where: str = "") -> None:
         _check(obj.reward_scale > 0, p + "reward_scale", f"must be > 0, got {obj.reward_scale}")
         _check(obj.bc_weight >= 0, p + "bc_weight", f"must be >= 0, got {obj.bc_weight}")
         _check(obj.anchor_weight >= 0, p + "anchor_weight", f"must be >= 0, got {obj.anchor_weight}")
-        _check(obj.flat_updates or not obj.paired_forwards, p + "paired_forwards",
-               "needs ddpg.flat_updates: true (it stacks the networks' vectors); allowed: "
-               "false, or true with flat_updates true")
     elif isinstance(obj, StageConfig):
         bad = sorted(set(obj.train) - set(PARTS))
         _check(not bad, p + "train", f"unknown part(s) {bad}; allowed: {list(PARTS)}")

@@ -438,36 +438,6 @@ def test_flat_updates_are_the_tree_updates_in_a_row():
     assert _same(adam(ts0.critic_opt).nu, adam(refine.critic_opt).nu)
 
 
-@pytest.mark.parametrize("opts", [
-    dict(anchor_weight=1.0),  # the anchor as the actor pass's third member
-    dict(twin_critics=True, target_noise=0.1, policy_delay=2, max_grad_norm=1.0,
-         obs_groups={"wide": slice(0, 3), "narrow": slice(3, 4)})], ids=["anchored", "td3"])
-def test_paired_forwards_are_the_flat_updates(opts):
-    """ddpg.paired_forwards (target and online networks, and the anchor, in one batched
-    forward pass each) gives the flat updates to float32 rounding, metrics included, and
-    what a stage freezes stays bit-identical; it needs ddpg.flat_updates."""
-    spec = schedule.StageSpec.from_config(StageConfig(cycle_policies=True, cycle_every=1))
-    actives = schedule.active_policy(spec, jnp.arange(3), 2)
-    keys = jax.random.split(jax.random.PRNGKey(3), 3)
-    out = []
-    for paired in (False, True):
-        agent, ts0, batch = _tiny_agent_and_batch(flat_updates=True, paired_forwards=paired, **opts)
-        batches = jax.tree_util.tree_map(lambda x: jnp.stack([x] * 3), batch)
-        many = jax.jit(lambda ts, spec: agent.update_many(ts, batches, spec, actives, keys=keys))
-        out.append((many(ts0, spec), many(ts0, schedule.StageSpec.from_config(StageConfig(train=("coordinator",))))))
-    ((plain, m0), _), ((paired, m1), (refine, _)) = out
-    for x, y in zip(jax.tree_util.tree_leaves(paired), jax.tree_util.tree_leaves(plain)):
-        np.testing.assert_allclose(x, y, rtol=1e-5, atol=1e-6)
-    for k in m0:
-        np.testing.assert_allclose(m1[k], m0[k], rtol=1e-5, atol=1e-6)
-    assert _changed(ts0.critic, paired.critic) and _changed(ts0.actor["coordinator"], paired.actor["coordinator"])
-    for name in ts0.actor:  # the coordinator-only stage: the rest of the actor and the critic exact
-        assert _same(ts0.actor[name], refine.actor[name]) == (name != "coordinator"), name
-    assert _same(ts0.critic, refine.critic)
-    with pytest.raises(C.ConfigError, match="paired_forwards.*flat_updates"):
-        C.from_dict(C.DDPGConfig, dict(paired_forwards=True))
-
-
 def test_bc_weight_pulls_the_actor_to_the_replay_actions():
     """TD3+BC: at bc_weight 0 the actor loss is the paper's -mean Q; above 0 it is
     -Q / mean|Q| + bc_weight * MSE(pi(s), a), and a strong pull fits the batch's actions."""
@@ -941,24 +911,3 @@ def test_monte_carlo_diagnostic_is_the_discounted_return_of_each_episode():
     assert float(st["mc_return_sum"]) == pytest.approx(1 + 0.5 * 2 + 0.25 * 3)
     assert float(mc.ret[1]) == pytest.approx(1.0)  # env 1 restarted after breaking
     assert float(st["entropy_sum"]) == pytest.approx(2 * np.log(8), rel=1e-5)
-
-
-def test_over_agents_drops_only_a_single_agents_axis():
-    """learner.over_agents is jax.vmap over the agents' axis; with drop_single and one
-    agent it indexes the axis away and puts it back: the same values and shapes."""
-    from mjx_posture.learn.learner import over_agents
-
-    def fn(state, plan, extra):
-        return dict(x=state["x"] * plan + extra), state["x"].sum()
-
-    state, extra = {"x": jnp.arange(6.0).reshape(1, 2, 3)}, jnp.ones((1, 3))
-    axes = (0, None, 0)
-    want = jax.vmap(fn, in_axes=axes)(state, 2.0, extra)
-    got = jax.jit(over_agents(fn, 1, axes, drop_single=True))(state, 2.0, extra)
-    assert jax.tree_util.tree_structure(got) == jax.tree_util.tree_structure(want)
-    for g, w in zip(jax.tree_util.tree_leaves(got), jax.tree_util.tree_leaves(want)):
-        assert g.shape == w.shape
-        np.testing.assert_array_equal(g, w)
-    two = {"x": jnp.arange(12.0).reshape(2, 2, 3)}
-    vm = over_agents(fn, 2, axes, drop_single=True)  # several agents: the vmap itself
-    np.testing.assert_array_equal(vm(two, 2.0, jnp.ones((2, 3)))[1], jnp.array([15.0, 51.0]))

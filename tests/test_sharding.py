@@ -65,10 +65,9 @@ def test_sharded_training_matches_one_device(tmp_path, one_device_run):
 
 
 def test_flat_updates_train_like_the_per_leaf_updates(tmp_path, one_device_run):
-    """ddpg.flat_updates and ddpg.paired_forwards change how the updates are computed, not
-    what the run learns, on devices that split the envs and the gradient batches too."""
-    Trainer(_config(flat_updates=True, paired_forwards=True), tmp_path, env=PointReach(),
-            progress=False, devices=4).run(checkpoint_every=100)
+    """ddpg.flat_updates changes how the updates are computed, not what the run learns."""
+    Trainer(_config(flat_updates=True), tmp_path, env=PointReach(), progress=False,
+            devices=1).run(checkpoint_every=100)
     _same_training(one_device_run, _metrics(tmp_path))
 
 

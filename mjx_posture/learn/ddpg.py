@@ -4,8 +4,7 @@
 normaliser; :class:`DDPG` holds the static parts (networks, optimizers, config) and
 exposes pure functions: ``init``, ``explore``, ``update`` and ``update_many`` (the
 training loop's updates in a row; ``ddpg.flat_updates`` runs them on one vector per
-network, :mod:`~mjx_posture.learn.flat`; ``ddpg.paired_forwards`` runs the target and
-online networks' forward passes as one batched pass each). Targets bootstrap only through
+network, :mod:`~mjx_posture.learn.flat`). Targets bootstrap only through
 non-terminal transitions (a time-limit truncation is not terminal).
 
 The paper's DDPG is the default. TD3's three changes (Fujimoto et al. 2018) are options
@@ -236,62 +235,32 @@ class DDPG:
             return us.fields(ts), acc
         return us.into(ts, self.actor_layout, self.critic_layout), acc
 
-    @staticmethod
-    def _paired(apply, members, *inputs):
-        """``apply(params, *inputs)`` of several networks (vectors) as one batched
-        computation, member ``i`` reading each input's ``[i]`` (``ddpg.paired_forwards``):
-        XLA then launches each product once for all of them."""
-        return jax.vmap(apply)(jnp.stack(members), *inputs)
-
     def _step(self, us: UpdateState, norm: Normalizer, anchor, batch: Transition,
               spec: schedule.StageSpec, active, key, hp, enabled=None):
         c = self.cfg
         hp = self.hp if hp is None else hp
         A, C = self.actor_layout, self.critic_layout
-        paired = c.paired_forwards
-        if paired:  # the target actor on s', the online actor (and the anchor) on s, at once
-            sg = jax.lax.stop_gradient
-            # the anchor is loop-invariant: XLA joins it into its vector once per chunk
-            anchors = [sg(A.ravel(anchor))] if self.anchored else []
-            obs = jnp.stack([batch.next_obs, batch.obs] + [batch.obs] * len(anchors))
-            acts, actor_vjp = jax.vjp(lambda p: self._paired(
-                lambda v, o: self.policy(v, norm, o), [sg(us.actor_target), p] + anchors, obs), us.actor)
-            next_a, a_pi = acts[0], acts[1]
-            a0 = acts[2] if self.anchored else None
-        else:
-            next_a = self.policy(A.view(us.actor_target), norm, batch.next_obs)
+        next_a = self.policy(A.view(us.actor_target), norm, batch.next_obs)
         if key is None and c.target_noise > 0:
             raise ValueError("ddpg.target_noise > 0: update() needs a key for the target noise")
         if key is not None:
             eps = jnp.clip(hp.target_noise * jax.random.normal(key, next_a.shape),
                            -hp.target_noise_clip, hp.target_noise_clip)
             next_a = jnp.clip(next_a + eps, 0.0, 1.0)
-
-        def td_target(q_next):
-            if c.twin_critics:
-                q_next = jnp.min(q_next, axis=0)
-            # An n-step sample's reward sums batch.steps discounted rewards (replay.sample_n_step).
-            discount = hp.gamma if batch.steps is None else hp.gamma ** batch.steps
-            target = batch.reward * hp.reward_scale + discount * (1.0 - batch.terminal) * q_next
-            return jax.lax.stop_gradient(target)
-
+        q_next = self._q_all(C.unravel(us.critic_target), norm, batch.next_obs, next_a)
+        if c.twin_critics:
+            q_next = jnp.min(q_next, axis=0)
+        # An n-step sample's reward sums batch.steps discounted rewards (replay.sample_n_step).
+        discount = hp.gamma if batch.steps is None else hp.gamma ** batch.steps
+        target = batch.reward * hp.reward_scale + discount * (1.0 - batch.terminal) * q_next
+        target = jax.lax.stop_gradient(target)
         # Broken transitions (replay.Transition.valid == 0) carry no weight.
         w = batch.valid / jnp.maximum(jnp.sum(batch.valid), 1.0)
-        if paired:  # the target critic on (s', a'), the online one on (s, a), at once
-            obs_c, act_c = jnp.stack([batch.next_obs, batch.obs]), jnp.stack([next_a, batch.action])
 
-            def critic_loss(p):
-                q_next, q = self._paired(lambda v, o, a: self._q_all(v, norm, o, a),
-                                         [jax.lax.stop_gradient(us.critic_target), p], obs_c, act_c)
-                loss = jnp.sum(w * (q - td_target(q_next)) ** 2)  # summed over twin critics
-                return loss, (q[0] if c.twin_critics else q)
-        else:
-            target = td_target(self._q_all(C.unravel(us.critic_target), norm, batch.next_obs, next_a))
-
-            def critic_loss(p):
-                q = self._q_all(C.unravel(p), norm, batch.obs, batch.action)
-                loss = jnp.sum(w * (q - target) ** 2)  # summed over twin critics
-                return loss, (q[0] if c.twin_critics else q)
+        def critic_loss(p):
+            q = self._q_all(C.unravel(p), norm, batch.obs, batch.action)
+            loss = jnp.sum(w * (q - target) ** 2)  # summed over twin critics
+            return loss, (q[0] if c.twin_critics else q)
 
         (c_loss, q), c_grad = jax.value_and_grad(critic_loss, has_aux=True)(us.critic)
         c_upd, c_opt = self.critic_tx.update(c_grad, us.critic_opt, us.critic)
@@ -301,12 +270,13 @@ class DDPG:
         critic_opt = C.keep_frozen_opt(c_opt, us.critic_opt, c_mask, enabled)
         critic_tree = C.unravel(critic)
 
-        def objective(a, a0):
-            """The actor's loss at its batch of actions ``a`` (``a0``: the anchor's)."""
+        def actor_loss(p):
+            a = self.policy(A.view(p), norm, batch.obs)
             q = self._q(critic_tree, norm, batch.obs, a)
             bc = jnp.sum(w * jnp.mean((a - batch.action) ** 2, axis=-1))
             drift = jnp.zeros(())
             if self.anchored:
+                a0 = jax.lax.stop_gradient(self.policy(anchor, norm, batch.obs))
                 drift = jnp.sum(w * jnp.mean((a - a0) ** 2, axis=-1))
             # TD3+BC divides Q by its batch magnitude so that the weights mean the same at
             # any reward scale; with both weights 0 the loss is the paper's -Q, unscaled.
@@ -316,18 +286,7 @@ class DDPG:
             loss = -jnp.sum(w * q) * scale + hp.bc_weight * bc + hp.anchor_weight * drift
             return loss, (bc, drift)
 
-        if paired:  # back through the paired forward pass: zero cotangents for the others
-            (a_loss, (bc_mse, drift)), g = jax.value_and_grad(objective, has_aux=True)(a_pi, a0)
-            cot = jnp.zeros_like(acts).at[1].set(g)
-            (a_grad,) = actor_vjp(cot)
-        else:
-            def actor_loss(p):
-                a = self.policy(A.view(p), norm, batch.obs)
-                a0 = (jax.lax.stop_gradient(self.policy(anchor, norm, batch.obs))
-                      if self.anchored else None)
-                return objective(a, a0)
-
-            (a_loss, (bc_mse, drift)), a_grad = jax.value_and_grad(actor_loss, has_aux=True)(us.actor)
+        (a_loss, (bc_mse, drift)), a_grad = jax.value_and_grad(actor_loss, has_aux=True)(us.actor)
         a_upd, a_opt = self.actor_tx.update(a_grad, us.actor_opt, us.actor)
         # Delayed policy updates: the actor and the targets move on every policy_delay-th
         # update only (always, at the default 1).

@@ -284,27 +284,6 @@ def build(cfg, env=None, mesh=None) -> Learner:
     return Learner(env, agent, init, init_agent, chunk, start, plan0)
 
 
-def over_agents(fn, num_agents: int, in_axes, drop_single: bool = False):
-    """``fn`` vmapped over the agents' (seeds' and sweep variants') leading axis. With
-    ``drop_single`` and one agent, the axis is indexed away on the way in and put back on
-    the way out instead: the same values, and no axis of size 1 in the program. The
-    trainer drops it under ``ddpg.paired_forwards``, whose batched products XLA lays out
-    with a transpose per weight gradient under a vmap of one (14 kernels per update,
-    BENCHMARKS.md, "Paired forward passes"); without them the vmap of one is the program
-    with fewer kernels, so it stays."""
-    import jax
-
-    if not (drop_single and num_agents == 1):
-        return jax.vmap(fn, in_axes=in_axes)
-
-    def one(*args):
-        args = [a if ax is None else jax.tree_util.tree_map(lambda x: x[0], a)
-                for a, ax in zip(args, in_axes)]
-        return jax.tree_util.tree_map(lambda x: x[None], fn(*args))
-
-    return one
-
-
 def make_mesh(devices: int | None, num_envs: int, batch_size: int):
     """The training mesh (:func:`mjx_posture.devices.mesh`) or None for one device: envs,
     replay rows and gradient batches are split, so both sizes must divide."""

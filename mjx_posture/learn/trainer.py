@@ -11,7 +11,7 @@ from pathlib import Path
 import numpy as np
 
 from mjx_posture.learn import trainer_report as report
-from mjx_posture.learn.learner import build, carry_shardings, make_mesh, over_agents
+from mjx_posture.learn.learner import build, carry_shardings, make_mesh
 from mjx_posture.learn.trainer_checkpoints import TrainerCheckpoints
 from mjx_posture.learn.trainer_report import METRIC_FIELDS, TIMING_FIELDS  # noqa: F401  (public names)
 
@@ -52,8 +52,7 @@ class Trainer(TrainerCheckpoints):
                                    out_shardings=None if sh is None else sh.ts)
         self._init = jax.jit(jax.vmap(self.learner.init), out_shardings=sh)
         self._start = jax.jit(jax.vmap(self.learner.start), donate_argnums=0, out_shardings=sh)
-        self._chunk = jax.jit(over_agents(self.learner.chunk, S, (0, None, 0, 0), cfg.ddpg.paired_forwards),
-                              donate_argnums=0,
+        self._chunk = jax.jit(jax.vmap(self.learner.chunk, in_axes=(0, None, 0, 0)), donate_argnums=0,
                               in_shardings=None if sh is None else (sh, None, None, None),
                               out_shardings=None if sh is None else (sh, None, None))
         self.plan = jax.device_put(self.learner.plan)
