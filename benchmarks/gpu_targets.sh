@@ -2,7 +2,8 @@
 # GPU, one card, one call: the throughput targets of issues 9 and 10, most wanted first,
 # so that a call cut short (each step's own limit, or the call's) keeps what ran:
 #  1. the training chunk at batch 4096 (512 envs, 32 updates per iteration) with flat
-#     updates at bfloat16, the fastest variant: issue 10's >= 1,500 updates/s on one H100;
+#     updates at bfloat16 and bfloat16 saved activations, the fastest variant (FAST):
+#     issue 10's >= 1,500 updates/s on one H100;
 #  2. the env on the default pipeline (auto: the joint tree, its products fused) at
 #     1024-32768 envs, then MJX's pipeline at 4096 and 16384: issue 9's >= 1M env steps/s
 #     at 4096 envs on one H100, and which pipeline is faster at which batch (H100,
@@ -17,8 +18,10 @@
 # after the chunk's kernel cut of e6967cf: 1,245 updates/s on an H100 against 1,174 for
 # the code before it in the same call (benchmarks/gpu_chunk_new_old.sh). Each env batch
 # compiles in 30-64 s on the lent hosts (the slower H100 host: 55-64 s), hence the
-# limits. Step 1 again on 2026-12-25 (fourth session): 1,243 (BENCHMARKS.md, where the
-# paired forward passes, timed beside it and slower, were since removed). Repo root, cp312 wheels in .whl/, OUT set.
+# limits. On 2026-12-25 (fourth session, H100) step 1 without the saved activations gave
+# 1,238-1,243, with them 1,379, and 1,441 with XLA's loops as CUDA graphs
+# (benchmarks/gpu_saved_activations.sh; BENCHMARKS.md, where the paired forward passes,
+# timed beside it and slower, were since removed). Repo root, cp312 wheels in .whl/, OUT set.
 . benchmarks/gpu_setup.sh || exit
 . benchmarks/gpu_throughput_commands.sh
 step1() { timeout 170 python3 $T $FAST --out $OUT/train_b4096_flat_bf16.json 2>&1 | q; }

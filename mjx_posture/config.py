@@ -163,6 +163,10 @@ class NetworkConfig:
     # mantissa inputs) or bfloat16 (inputs cast; parameters, activations and Adam in float32).
     # The physics stays float32 whatever this says (the env pins its own precision).
     precision: Literal["float32", "tf32", "bfloat16"] = "float32"
+    # What the backward pass keeps of each hidden layer's output: float32, or bfloat16
+    # (needs precision bfloat16, whose next product reads that output in bfloat16 anyway):
+    # half the memory traffic; the activation's derivative then reads the rounded output.
+    saved_activations: Literal["float32", "bfloat16"] = "float32"
 
 
 @dataclass(frozen=True)
@@ -304,6 +308,9 @@ def validate(obj, where: str = "") -> None:
         _check(0.0 <= obj.ptanh_k_min, p + "ptanh_k_min", "must be >= 0")
         _check(len(obj.critic_sizes) >= 1 and all(int(s) >= 1 for s in obj.critic_sizes),
                p + "critic_sizes", "must be a non-empty list of positive ints")
+        _check(obj.saved_activations == "float32" or obj.precision == "bfloat16",
+               p + "saved_activations", f"bfloat16 needs {p}precision: bfloat16 (got "
+               f"{obj.precision!r}); allowed otherwise: float32")
     elif isinstance(obj, DDPGConfig):
         for name in ("actor_lr", "critic_lr"):
             _check(getattr(obj, name) > 0, p + name, "must be > 0")

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import csv
+import dataclasses
 from pathlib import Path
 
 import jax
@@ -177,6 +178,39 @@ def test_network_precision_keeps_the_parameters_and_approximates_float32(precisi
         jaxpr = str(jax.make_jaxpr(lambda o: exact.apply({"params": params}, o))(obs))
     dots = jaxpr.count("dot_general[")
     assert dots > 0 and jaxpr.count("Precision.HIGHEST, Precision.HIGHEST") == dots
+
+
+def test_bfloat16_saved_activations_change_only_the_backward_pass():
+    """network.saved_activations: bfloat16 gives the bfloat16 network's outputs exactly
+    (each next product read the rounded output already) and its gradients to bfloat16
+    rounding (the activations' derivatives read the rounded outputs); float32 gradients,
+    the same parameter tree; only with bfloat16 products."""
+    cfg = NetworkConfig(precision="bfloat16", observer_sizes=(16, 16), policy_hidden=32,
+                        coordinator_hidden=16, critic_sizes=(32, 32))
+    saved = dataclasses.replace(cfg, saved_activations="bfloat16")
+    actors = [ModularActor(OBS_GROUPS, 22, c) for c in (cfg, saved)]
+    critics = [Critic(c) for c in (cfg, saved)]
+    pa = actors[0].init(jax.random.PRNGKey(0), jnp.zeros(169))["params"]
+    pc = critics[0].init(jax.random.PRNGKey(1), jnp.zeros(169), jnp.zeros(22))["params"]
+    assert jax.tree_util.tree_structure(actors[1].init(jax.random.PRNGKey(0), jnp.zeros(169))["params"]) \
+        == jax.tree_util.tree_structure(pa)
+    obs = jax.random.normal(jax.random.PRNGKey(2), (64, 169))
+    # the tree's batched parts are stacked on the fly, through the same layers as the
+    # flat updates' stacked form
+    a = [jax.jit(m.apply)({"params": pa}, obs) for m in actors]
+    np.testing.assert_array_equal(np.asarray(a[1]), np.asarray(a[0]))
+    g = [jax.jit(jax.grad(lambda q, m=m: jnp.sum(m.apply({"params": q}, obs) ** 2)))(pa) for m in actors]
+    for x, y in zip(jax.tree_util.tree_leaves(g[0]), jax.tree_util.tree_leaves(g[1])):
+        assert y.dtype == jnp.float32
+        np.testing.assert_allclose(np.asarray(y), np.asarray(x), rtol=0, atol=0.02 * float(jnp.abs(x).max()) + 1e-6)
+    q = [jax.jit(m.apply)({"params": pc}, obs, a[0]) for m in critics]
+    np.testing.assert_array_equal(np.asarray(q[1]), np.asarray(q[0]))
+    gq = [jax.jit(jax.grad(lambda p, m=m: jnp.sum(m.apply({"params": p}, obs, a[0]) ** 2)))(pc)
+          for m in critics]
+    for x, y in zip(jax.tree_util.tree_leaves(gq[0]), jax.tree_util.tree_leaves(gq[1])):
+        np.testing.assert_allclose(np.asarray(y), np.asarray(x), rtol=0, atol=0.02 * float(jnp.abs(x).max()) + 1e-6)
+    with pytest.raises(C.ConfigError, match="network.saved_activations: bfloat16 needs network.precision"):
+        C.from_dict(C.TrainConfig, dict(network=dict(saved_activations="bfloat16")))
 
 
 # -------------------------------------------------------------------------- replay
@@ -504,6 +538,22 @@ def test_td3_learns_the_toy_task(tmp_path):
     cfg = toy_config(ddpg=dict(batch_size=128, buffer_size=20000, warmup_steps=1000, updates_per_step=1,
                                actor_lr=1e-3, critic_lr=1e-3, noise_sigma=0.1, twin_critics=True,
                                target_noise=0.1, policy_delay=2))
+    Trainer(cfg, tmp_path, env=PointReach(), progress=False, devices=1).run(checkpoint_every=1000)
+    with (tmp_path / "metrics.csv").open() as f:
+        rows = list(csv.DictReader(f))
+    last = [float(r["episode_return_mean"]) for r in rows[-3:] if r["episode_return_mean"]]
+    assert np.mean(last) > 40.0  # of a maximum of 50 per episode, as DDPG
+
+
+def test_the_fast_gpu_variant_learns_the_toy_task(tmp_path):
+    """Flat updates, bfloat16 products and bfloat16 saved activations (the GPU's fastest
+    update, BENCHMARKS.md) learn the toy task as the float32 per-leaf updates do."""
+    net = dict(observer_sizes=[32, 32], num_policies=2, policy_hidden=64, coordinator_hidden=32,
+               critic_sizes=[64, 64], normalize_obs=False, precision="bfloat16",
+               saved_activations="bfloat16")
+    cfg = toy_config(network=net, ddpg=dict(batch_size=128, buffer_size=20000, warmup_steps=1000,
+                                            updates_per_step=1, actor_lr=1e-3, critic_lr=1e-3,
+                                            noise_sigma=0.1, flat_updates=True))
     Trainer(cfg, tmp_path, env=PointReach(), progress=False, devices=1).run(checkpoint_every=1000)
     with (tmp_path / "metrics.csv").open() as f:
         rows = list(csv.DictReader(f))

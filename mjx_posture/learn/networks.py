@@ -24,7 +24,10 @@ Critic: [obs, action] -> 256 -> 256 -> 256 -> 1 (ReLU).
 
 Every matrix product goes through :func:`dot_general` at ``network.precision``: exact
 float32 by default, or TF32 / bfloat16 inputs with float32 accumulation, parameters and
-activations (a speed option for large batches on a GPU; see BENCHMARKS.md).
+activations (a speed option for large batches on a GPU; see BENCHMARKS.md). With
+``network.saved_activations: bfloat16`` (bfloat16 products only) each hidden layer is
+:func:`layer`: the bias and activation applied in float32 to the product's bfloat16
+output, the result kept in bfloat16 for both the next product and the backward pass.
 """
 
 from __future__ import annotations
@@ -67,15 +70,67 @@ def einsum(spec: str, x, w, precision: str = "float32"):
     return jnp.einsum(spec, x, w, precision=_LAX_PRECISION[precision])
 
 
+ACTIVATIONS = {"tanh": jnp.tanh, "relu": nn.relu}
+# Each activation's derivative from its output: what a layer saved in bfloat16 can give.
+_FROM_OUTPUT = {"tanh": lambda y: 1.0 - y * y, "relu": lambda y: (y > 0).astype(y.dtype)}
+
+
+def _bf16_epilogue(name: str):
+    """``act(p + b)`` in bfloat16 for a bfloat16 product ``p`` and a float32 bias ``b``:
+    computed in float32, only the bfloat16 output kept for the backward pass (an
+    optimisation barrier stops XLA keeping the float32 value instead, which its
+    excess-precision rule allows), the product's cotangent returned in bfloat16 (its
+    transposed products read it so) and the bias's summed in float32."""
+    act, deriv = ACTIVATIONS[name], _FROM_OUTPUT[name]
+
+    @jax.custom_vjp
+    def f(p, b):
+        return act(p.astype(jnp.float32) + b).astype(jnp.bfloat16)
+
+    def fwd(p, b):
+        y = f(p, b)
+        return y, (jax.lax.optimization_barrier(y), b)
+
+    def bwd(res, g):
+        y, b = res
+        dz = g.astype(jnp.float32) * deriv(y.astype(jnp.float32))
+        return dz.astype(jnp.bfloat16), dz.sum(axis=tuple(range(dz.ndim - b.ndim)))
+
+    f.defvjp(fwd, bwd)
+    return f
+
+
+_EPILOGUES = {name: _bf16_epilogue(name) for name in ACTIVATIONS}
+
+
+def layer(spec: str, x, w, b, act: str | None, precision: str = "float32",
+          saved: str = "float32"):
+    """One layer, ``act(einsum(spec, x, w) + b)`` (``act`` None: linear). ``b`` broadcasts
+    over the leading axes of the product. With ``saved`` bfloat16 an activated layer is
+    the bfloat16 epilogue above (float32 out otherwise)."""
+    if saved == "bfloat16" and act is not None:
+        return _EPILOGUES[act](jnp.einsum(spec, x.astype(jnp.bfloat16), w.astype(jnp.bfloat16)), b)
+    z = einsum(spec, x, w, precision) + b
+    return z if act is None else ACTIVATIONS[act](z)
+
+
 class MLP(nn.Module):
     sizes: Sequence[int]
     activation: str = "tanh"
     final_activation: bool = True
     precision: str = "float32"
+    saved: str = "float32"  # network.saved_activations
 
     @nn.compact
     def __call__(self, x):
-        act = {"tanh": jnp.tanh, "relu": nn.relu}[self.activation]
+        if self.saved != "float32" and not self.is_initializing():
+            params = self.variables["params"]  # nn.Dense's tree, applied through layer()
+            for i in range(len(self.sizes)):
+                d = params[f"dense_{i}"]
+                act = self.activation if i < len(self.sizes) - 1 or self.final_activation else None
+                x = layer("...i,ij->...j", x, d["kernel"], d["bias"], act, self.precision, self.saved)
+            return x
+        act = ACTIVATIONS[self.activation]
         for i, size in enumerate(self.sizes):
             x = nn.Dense(size, dot_general=dot_general(self.precision), name=f"dense_{i}")(x)
             if i < len(self.sizes) - 1 or self.final_activation:
@@ -117,7 +172,7 @@ class ModularActor(nn.Module):
                              precision=c.precision, name=f"policy_{k}") for k in range(c.num_policies)]
         n_out = c.num_policies * (self.action_size if c.per_muscle_coordination else 1)
         self.coordinator = MLP((c.coordinator_hidden, n_out), final_activation=False,
-                               precision=c.precision, name="coordinator")
+                               precision=c.precision, saved=c.saved_activations, name="coordinator")
         self.ptanh = PTanh(self.action_size, c.ptanh_k_min, c.ptanh_state_dependent, name="ptanh")
 
     def features(self, obs):
@@ -128,10 +183,11 @@ class ModularActor(nn.Module):
         # each first-layer kernel padded with zero rows (gradients reach only the real ones).
         layers = self._stacked("observers")
         x = pad_groups(obs, list(self.obs_groups.values()))  # (..., G, width)
-        for i in range(len(self.config.observer_sizes)):
-            layer = layers[f"dense_{i}"]
-            x = jnp.tanh(einsum("...gi,gij->...gj", x, layer["kernel"], self.config.precision)
-                         + layer["bias"])
+        c = self.config
+        for i in range(len(c.observer_sizes)):
+            d = layers[f"dense_{i}"]
+            x = layer("...gi,gij->...gj", x, d["kernel"], d["bias"], "tanh", c.precision,
+                      c.saved_activations)
         return x.reshape(x.shape[:-2] + (-1,))  # (..., G * 64), the groups' order
 
     def policy_outputs(self, h):
@@ -139,10 +195,10 @@ class ModularActor(nn.Module):
         if self.is_initializing():
             return jnp.stack([p(h) for p in self.policies], axis=-2)
         layers = self._stacked("policies")
-        prec = self.config.precision
-        x = jnp.tanh(einsum("...i,kij->...kj", h, layers["dense_0"]["kernel"], prec)
-                     + layers["dense_0"]["bias"])
-        return einsum("...ki,kij->...kj", x, layers["dense_1"]["kernel"], prec) + layers["dense_1"]["bias"]
+        c = self.config
+        d0, d1 = layers["dense_0"], layers["dense_1"]
+        x = layer("...i,kij->...kj", h, d0["kernel"], d0["bias"], "tanh", c.precision, c.saved_activations)
+        return layer("...ki,kij->...kj", x, d1["kernel"], d1["bias"], None, c.precision)
 
     def _stacked(self, part: str):
         """The observers' or sub-policies' layers stacked as the batched products read them:
@@ -186,7 +242,8 @@ class Critic(nn.Module):
     def __call__(self, obs, action):
         x = jnp.concatenate([obs, action], axis=-1)
         q = MLP(tuple(self.config.critic_sizes) + (1,), activation="relu",
-                final_activation=False, precision=self.config.precision, name="critic")(x)
+                final_activation=False, precision=self.config.precision,
+                saved=self.config.saved_activations, name="critic")(x)
         return q[..., 0]
 
 
