@@ -257,12 +257,14 @@ class DDPG:
         # Broken transitions (replay.Transition.valid == 0) carry no weight.
         w = batch.valid / jnp.maximum(jnp.sum(batch.valid), 1.0)
 
+        # The losses are differentiated, not evaluated: their values (logged only) come from
+        # one reduction of the per-sample terms at the end, not one kernel each per update.
         def critic_loss(p):
             q = self._q_all(C.unravel(p), norm, batch.obs, batch.action)
-            loss = jnp.sum(w * (q - target) ** 2)  # summed over twin critics
-            return loss, (q[0] if c.twin_critics else q)
+            return jnp.sum(w * (q - target) ** 2), q  # summed over twin critics
 
-        (c_loss, q), c_grad = jax.value_and_grad(critic_loss, has_aux=True)(us.critic)
+        c_grad, q_all = jax.grad(critic_loss, has_aux=True)(us.critic)
+        q = q_all[0] if c.twin_critics else q_all
         c_upd, c_opt = self.critic_tx.update(c_grad, us.critic_opt, us.critic)
         on = jnp.ones((), bool) if enabled is None else enabled
         c_mask = C.uniform_mask(spec.train[PARTS.index("critic")] & on)
@@ -273,20 +275,25 @@ class DDPG:
         def actor_loss(p):
             a = self.policy(A.view(p), norm, batch.obs)
             q = self._q(critic_tree, norm, batch.obs, a)
-            bc = jnp.sum(w * jnp.mean((a - batch.action) ** 2, axis=-1))
-            drift = jnp.zeros(())
+            bc = jnp.mean((a - batch.action) ** 2, axis=-1)
+            drift = jnp.zeros_like(bc)
             if self.anchored:
                 a0 = jax.lax.stop_gradient(self.policy(anchor, norm, batch.obs))
-                drift = jnp.sum(w * jnp.mean((a - a0) ** 2, axis=-1))
+                drift = jnp.mean((a - a0) ** 2, axis=-1)
             # TD3+BC divides Q by its batch magnitude so that the weights mean the same at
             # any reward scale; with both weights 0 the loss is the paper's -Q, unscaled.
             q_abs = jax.lax.stop_gradient(jnp.sum(w * jnp.abs(q)))
             pulled = (hp.bc_weight > 0) | (hp.anchor_weight > 0)
             scale = jnp.where(pulled, 1.0 / jnp.maximum(q_abs, 1e-6), 1.0)
-            loss = -jnp.sum(w * q) * scale + hp.bc_weight * bc + hp.anchor_weight * drift
-            return loss, (bc, drift)
+            loss = (-jnp.sum(w * q) * scale + hp.bc_weight * jnp.sum(w * bc)
+                    + hp.anchor_weight * jnp.sum(w * drift))
+            return loss, (q, bc, drift, scale)
 
-        (a_loss, (bc_mse, drift)), a_grad = jax.value_and_grad(actor_loss, has_aux=True)(us.actor)
+        a_grad, (q_pi, bc, drift, scale) = jax.grad(actor_loss, has_aux=True)(us.actor)
+        sq = (q_all - target) ** 2
+        terms = jnp.stack([jnp.sum(sq, axis=0) if c.twin_critics else sq, q, q_pi, bc, drift])
+        c_loss, q_mean, q_pi_mean, bc_mse, drift = jnp.sum(w * terms, axis=-1)
+        a_loss = -q_pi_mean * scale + hp.bc_weight * bc_mse + hp.anchor_weight * drift
         a_upd, a_opt = self.actor_tx.update(a_grad, us.actor_opt, us.actor)
         # Delayed policy updates: the actor and the targets move on every policy_delay-th
         # update only (always, at the default 1).
@@ -303,7 +310,7 @@ class DDPG:
                                           optax.incremental_update(o, t, tau), t)
         new = UpdateState(actor, critic, soft(us.actor_target, actor), soft(us.critic_target, critic),
                           actor_opt, critic_opt, us.updates + on.astype(us.updates.dtype))
-        metrics = dict(critic_loss=c_loss, actor_loss=a_loss, q_mean=jnp.sum(w * q), bc_mse=bc_mse,
+        metrics = dict(critic_loss=c_loss, actor_loss=a_loss, q_mean=q_mean, bc_mse=bc_mse,
                        anchor_mse=drift)
         if enabled is not None:  # where() too: a skipped update's losses may be anything
             metrics = {k: jnp.where(enabled, v, 0.0) for k, v in metrics.items()}
