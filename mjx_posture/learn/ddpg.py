@@ -292,8 +292,8 @@ class DDPG:
         a_grad, (q_pi, bc, drift, scale) = jax.grad(actor_loss, has_aux=True)(us.actor)
         sq = (q_all - target) ** 2
         terms = jnp.stack([jnp.sum(sq, axis=0) if c.twin_critics else sq, q, q_pi, bc, drift])
-        c_loss, q_mean, q_pi_mean, bc_mse, drift = jnp.sum(w * terms, axis=-1)
-        a_loss = -q_pi_mean * scale + hp.bc_weight * bc_mse + hp.anchor_weight * drift
+        c_loss, q_mean, q_pi_mean, bc_mse, anchor_mse = jnp.sum(w * terms, axis=-1)
+        a_loss = -q_pi_mean * scale + hp.bc_weight * bc_mse + hp.anchor_weight * anchor_mse
         a_upd, a_opt = self.actor_tx.update(a_grad, us.actor_opt, us.actor)
         # Delayed policy updates: the actor and the targets move on every policy_delay-th
         # update only (always, at the default 1).
@@ -311,7 +311,7 @@ class DDPG:
         new = UpdateState(actor, critic, soft(us.actor_target, actor), soft(us.critic_target, critic),
                           actor_opt, critic_opt, us.updates + on.astype(us.updates.dtype))
         metrics = dict(critic_loss=c_loss, actor_loss=a_loss, q_mean=q_mean, bc_mse=bc_mse,
-                       anchor_mse=drift)
+                       anchor_mse=anchor_mse)
         if enabled is not None:  # where() too: a skipped update's losses may be anything
             metrics = {k: jnp.where(enabled, v, 0.0) for k, v in metrics.items()}
         return new, metrics

@@ -63,10 +63,15 @@ def dot_general(precision: str = "float32"):
     return dg
 
 
+def _einsum_bf16(spec: str, x, w):
+    """The bfloat16 product itself, its bfloat16 output uncast."""
+    return jnp.einsum(spec, x.astype(jnp.bfloat16), w.astype(jnp.bfloat16))
+
+
 def einsum(spec: str, x, w, precision: str = "float32"):
     """``jnp.einsum`` of two operands at the network precision (see :func:`dot_general`)."""
     if precision == "bfloat16":
-        return jnp.einsum(spec, x.astype(jnp.bfloat16), w.astype(jnp.bfloat16)).astype(jnp.float32)
+        return _einsum_bf16(spec, x, w).astype(jnp.float32)
     return jnp.einsum(spec, x, w, precision=_LAX_PRECISION[precision])
 
 
@@ -109,7 +114,7 @@ def layer(spec: str, x, w, b, act: str | None, precision: str = "float32",
     over the leading axes of the product. With ``saved`` bfloat16 an activated layer is
     the bfloat16 epilogue above (float32 out otherwise)."""
     if saved == "bfloat16" and act is not None:
-        return _EPILOGUES[act](jnp.einsum(spec, x.astype(jnp.bfloat16), w.astype(jnp.bfloat16)), b)
+        return _EPILOGUES[act](_einsum_bf16(spec, x, w), b)
     z = einsum(spec, x, w, precision) + b
     return z if act is None else ACTIVATIONS[act](z)
 
