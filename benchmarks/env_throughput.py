@@ -55,7 +55,8 @@ def machine_info() -> dict:
     dev = jax.devices()[0]
     return dict(device=dev.device_kind, platform=dev.platform, jax=jax.__version__,
                 mujoco=mujoco.__version__, cpu=cpu, cpu_count=os.cpu_count(),
-                python=platform.python_version(), command=" ".join(sys.argv))
+                python=platform.python_version(), command=" ".join(sys.argv),
+                xla_flags=os.environ.get("XLA_FLAGS", ""))  # they change the program, not the command
 
 
 def bench_mjx(batch: int, steps: int, repeats: int, substeps: int, tendon: str,
