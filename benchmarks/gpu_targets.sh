@@ -22,8 +22,8 @@
 # 1,238-1,243, with them 1,379, and 1,441 with XLA's loops as CUDA graphs
 # (benchmarks/gpu_saved_activations.sh; BENCHMARKS.md, where the paired forward passes,
 # timed beside it and slower, were since removed); in the fifth session 1,393-1,428 by
-# default and 1,493-1,525 with the graphs (gpu_chunk_new_old.sh). Repo root, cp312 wheels
-# in .whl/, OUT set.
+# default and 1,493-1,525 with the graphs (gpu_chunk_new_old.sh; what the loops' iterations
+# cost: gpu_update_loop.sh). Repo root, cp312 wheels in .whl/, OUT set.
 . benchmarks/gpu_setup.sh || exit
 . benchmarks/gpu_throughput_commands.sh
 step1() { timeout 170 python3 $T $FAST --out $OUT/train_b4096_flat_bf16.json 2>&1 | q; }

@@ -192,6 +192,11 @@ class DDPGConfig:
     # chunk, a few elementwise kernels per update instead of a few per parameter leaf.
     # Same values to float32 rounding; slower on a CPU at one update per step.
     flat_updates: bool = False
+    # Ours, a speed option: how many of a control step's updates_per_step updates one
+    # iteration of its update loop runs (lax.scan's unroll; the same updates in the same
+    # order). A GPU pays a fixed cost per loop iteration, which capturing the loop as a
+    # CUDA graph also removes (BENCHMARKS.md); compiling takes longer the larger it is.
+    unroll_updates: int = 1
     # TD3's departures from the paper's DDPG (Fujimoto et al. 2018), each off by default:
     twin_critics: bool = False  # clipped double-Q: two critics, targets take the smaller
     target_noise: float = 0.0  # target policy smoothing: Gaussian std on the target action
@@ -320,6 +325,8 @@ def validate(obj, where: str = "") -> None:
         _check(obj.buffer_size >= obj.batch_size, p + "buffer_size", "must be >= batch_size")
         _check(obj.warmup_steps >= 0, p + "warmup_steps", "must be >= 0")
         _check(obj.updates_per_step >= 1, p + "updates_per_step", "must be >= 1")
+        _check(isinstance(obj.unroll_updates, int) and obj.unroll_updates >= 1, p + "unroll_updates",
+               f"must be an integer >= 1, got {obj.unroll_updates!r}")
         _check(obj.noise_sigma >= 0, p + "noise_sigma", "must be >= 0")
         _check(obj.max_grad_norm >= 0, p + "max_grad_norm", "must be >= 0")
         _check(obj.target_noise >= 0, p + "target_noise", "must be >= 0")

@@ -459,6 +459,15 @@ def test_flat_updates_are_the_tree_updates_in_a_row():
     for k, v in summed.items():
         np.testing.assert_allclose(v, sum(m[k] for m in metrics), rtol=1e-5, atol=1e-6)
     assert _changed(ts0.critic, got.critic) and not _same(ts0.actor, got.actor)
+    # ddpg.unroll_updates: two updates per loop iteration (and the third one left over) are
+    # the same updates in the same order (XLA may fuse the unrolled body differently)
+    unrolled, _, _ = _tiny_agent_and_batch(flat_updates=True, unroll_updates=2, **opts)
+    got_u, summed_u = jax.jit(lambda ts, spec: unrolled.update_many(ts, batches, spec, actives))(laid, spec)
+    assert int(got_u.updates) == 3
+    for x, y in zip(jax.tree_util.tree_leaves(got_u), jax.tree_util.tree_leaves(got_laid)):
+        np.testing.assert_allclose(x, y, rtol=1e-6, atol=1e-7)
+    for k, v in summed_u.items():
+        np.testing.assert_allclose(v, summed[k], rtol=1e-6, atol=1e-7)
 
     refine, _ = many(ts0, schedule.StageSpec.from_config(StageConfig(train=("coordinator",))))
     adam = lambda opt: opt[1][0]  # noqa: E731 (after the gradient clip's empty state)
@@ -911,6 +920,7 @@ def test_ppo_config_base_merges_sections(tmp_path):
     ("stages.0.train=[coordinator, normalizer]", r"'normalizer' learns only together with 'observers' and 'critic'"),
     ("env.obs_noise=-0.1", r"obs_noise: values must lie in \[0.0, 1.0\]"),
     ("network.num_policies=0", r"num_policies: must be >= 1"),
+    ("ddpg.unroll_updates=0", r"ddpg.unroll_updates: must be an integer >= 1, got 0"),
 ])
 def test_bad_config_fails_before_compiling(override, match, capsys):
     from mjx_posture.train import main

@@ -211,8 +211,9 @@ class DDPG:
         axis; ``prepare`` (e.g. a sharding constraint) is applied to each batch. With
         ``ddpg.flat_updates`` the networks are one vector each from the first update to
         the last (:mod:`~mjx_posture.learn.flat`); ``ts`` may come in that form already
-        (:meth:`to_layout`), and then goes out in it. Returns the new state and each metric
-        of :meth:`update` summed over the updates.
+        (:meth:`to_layout`), and then goes out in it. ``ddpg.unroll_updates`` of them run
+        per iteration of the loop. Returns the new state and each metric of :meth:`update`
+        summed over the updates.
 
         ``enabled`` (a traced bool scalar) gates them all: where it is off, the state
         comes back exactly as it went in (counts and Adam's step included) and the
@@ -230,7 +231,8 @@ class DDPG:
 
         zero = {k: jnp.zeros(()) for k in METRICS}
         us = UpdateState.of(ts, self.actor_layout, self.critic_layout)
-        (us, acc), _ = jax.lax.scan(one, (us, zero), (batches, actives, keys))
+        (us, acc), _ = jax.lax.scan(one, (us, zero), (batches, actives, keys),
+                                    unroll=self.cfg.unroll_updates)
         if self.actor_layout.is_params(ts.actor):  # given in the layout's form: returned so
             return us.fields(ts), acc
         return us.into(ts, self.actor_layout, self.critic_layout), acc
