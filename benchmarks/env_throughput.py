@@ -61,7 +61,8 @@ def machine_info() -> dict:
 
 def bench_mjx(batch: int, steps: int, repeats: int, substeps: int, tendon: str,
               contact: str, devices: int = 1, obs_estimator: str = "none",
-              rigid_body: str = "auto", physics_precision: str = "highest") -> dict:
+              rigid_body: str = "auto", physics_precision: str = "highest",
+              substep_unroll: int = 1) -> dict:
     import jax
     import jax.numpy as jnp
 
@@ -69,7 +70,7 @@ def bench_mjx(batch: int, steps: int, repeats: int, substeps: int, tendon: str,
     from mjx_posture.sim import env as envmod
 
     kw = dict(substeps=substeps, tendon=tendon, contact=contact, obs_estimator=obs_estimator,
-              rigid_body=rigid_body)
+              rigid_body=rigid_body, substep_unroll=substep_unroll)
     if physics_precision == "default":  # the env unpinned: the caller's (JAX's) default
         from mjx_posture import config as cfgmod
 
@@ -111,7 +112,8 @@ def bench_mjx(batch: int, steps: int, repeats: int, substeps: int, tendon: str,
     t = statistics.median(times)
     return dict(backend="mjx", batch=batch, steps=steps, substeps=substeps, tendon=tendon,
                 contact=contact, obs_estimator=obs_estimator, rigid_body=env.rigid_body,
-                devices=devices, physics_precision=physics_precision, compile_s=compile_s, seconds=t,
+                devices=devices, physics_precision=physics_precision, substep_unroll=substep_unroll,
+                compile_s=compile_s, seconds=t,
                 steps_per_s=batch * steps / t, physics_steps_per_s=batch * steps * substeps / t,
                 nonfinite_envs=nonfinite)
 
@@ -157,6 +159,7 @@ def table(rows) -> str:
         contact = r["contact"] + (" + fitted pose" if r.get("obs_estimator", "none") != "none" else "")
         contact += " (MJX's pipeline)" if r.get("rigid_body", "tree") == "mjx" else ""
         contact += f" ({r['contractions']} products)" if r.get("contractions", "auto") != "auto" else ""
+        contact += f" (substeps unrolled by {r['substep_unroll']})" if r.get("substep_unroll", 1) != 1 else ""
         out.append(f"| {r['backend']} | {contact} | {par} | {r['batch']} | {r['steps_per_s']:,.0f} | "
                    f"{r['physics_steps_per_s']:,.0f} | {r['compile_s']:.1f} |")
     return "\n".join(out)
@@ -188,8 +191,12 @@ def main(argv=None):
 
     ap.add_argument("--contractions", choices=CONTRACTION_FORMS, default="auto",
                     help="mjx: the form the tree's products trace in (module docstring)")
+    ap.add_argument("--substep-unroll", type=int, default=1,
+                    help="mjx: the env's substep_unroll (physics steps per iteration of its loop)")
     ap.add_argument("--out", type=Path, help="write results JSON here")
     args = ap.parse_args(argv)
+    if args.substep_unroll < 1:
+        ap.error(f"--substep-unroll must be >= 1 (got {args.substep_unroll})")
     from mjx_posture.devices import setup_host_devices
 
     setup_host_devices(args.devices)
@@ -200,7 +207,8 @@ def main(argv=None):
         if args.backend == "mjx":
             with contractions(args.contractions):
                 r = bench_mjx(b, args.steps, args.repeats, args.substeps, args.tendon, args.contact,
-                              args.devices, args.obs_estimator, args.rigid_body, args.physics_precision)
+                              args.devices, args.obs_estimator, args.rigid_body, args.physics_precision,
+                              args.substep_unroll)
             r["contractions"] = args.contractions
         else:
             r = bench_native(b, args.steps, args.repeats, args.substeps)

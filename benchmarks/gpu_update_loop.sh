@@ -6,8 +6,9 @@
 # per update (b456c73) gave nothing (1,393 against 1,395): the time is in the iterations,
 # not the kernels. ddpg.unroll_updates runs that many updates per iteration, with XLA's
 # default flags. ROWS picks and orders the rows (default "u1 u4 u8 nocb"): u<N> unrolls by
-# N; nocb runs unroll 1 with none of XLA's command buffers (plain launches: no CUDA graph
-# to update per iteration); graph captures the loops at unroll 1. Each row its own
+# N; u<N>s<M> also unrolls the env's physics steps by M (env.substep_unroll); nocb runs
+# unroll 1 with none of XLA's command buffers (plain launches: no CUDA graph to update
+# per iteration); graph captures the loops at unroll 1. Each row its own
 # process; the chunk compiles in 70-90 s at unroll 1 on an H100; compiled for an H100 on
 # the 2-core CPU, unroll 4 and 8 compile 9 % and 26 % longer than 1 (BENCHMARKS.md).
 # Repo root, cp312 wheels in .whl/, OUT set.
@@ -16,13 +17,16 @@
 G=--xla_gpu_enable_command_buffer=+WHILE,+CONDITIONAL
 for r in ${ROWS:-u1 u4 u8 nocb}; do
   case $r in
+    u[0-9]*s[0-9]*) n=${r#u}; n=${n%s*}; m=${r#*s}; echo "== unroll_updates $n, env.substep_unroll $m"
+             timeout 240 python3 $T $FAST --set ddpg.unroll_updates=$n --set env.substep_unroll=$m \
+               --out $OUT/train_$r.json 2>&1 | q 2 ;;
     u[0-9]*) echo "== unroll_updates ${r#u}"
              timeout 200 python3 $T $FAST --set ddpg.unroll_updates=${r#u} --out $OUT/train_$r.json 2>&1 | q 2 ;;
     graph) echo "== unroll_updates 1, loops as CUDA graphs"
            XLA_FLAGS=$G timeout 170 python3 $T $FAST --out $OUT/train_graph_loops.json 2>&1 | q 2 ;;
     nocb) echo "== unroll_updates 1, no command buffers"
           XLA_FLAGS=--xla_gpu_enable_command_buffer= timeout 170 python3 $T $FAST --out $OUT/train_no_command_buffers.json 2>&1 | q 2 ;;
-    *) echo "ROWS: unknown row $r (allowed: u<N>, graph, nocb)" >&2; exit 2 ;;
+    *) echo "ROWS: unknown row $r (allowed: u<N>, u<N>s<M>, graph, nocb)" >&2; exit 2 ;;
   esac
 done
 ls $OUT

@@ -178,7 +178,7 @@ def compile_for(device, fn, *args):
 
 
 def env_kernels(device, batch: int, steps: int, substeps: int, rigid_body: str,
-                contractions: str) -> dict:
+                contractions: str, substep_unroll: int = 1) -> dict:
     """Kernels per physics step of ``steps`` batched env steps under uniform random
     excitations (the program the 2026-12-16 profile traced). ``rigid_body`` "none" builds
     the env without that option, for checkouts older than it (on PYTHONPATH)."""
@@ -203,6 +203,8 @@ def env_kernels(device, batch: int, steps: int, substeps: int, rigid_body: str,
     jax.clear_caches()  # the env's jitted step keeps the form it was first traced with
     with form:
         kw = {} if rigid_body == "none" else dict(rigid_body=rigid_body)
+        if substep_unroll != 1:  # checkouts older than the option build the env without it
+            kw["substep_unroll"] = substep_unroll
         env = make_env(auto_reset=True, substeps=substeps, **kw)
         step = jax.vmap(env.step)
 
@@ -214,7 +216,7 @@ def env_kernels(device, batch: int, steps: int, substeps: int, rigid_body: str,
         states = jax.eval_shape(jax.vmap(env.reset), jax.random.split(jax.random.PRNGKey(0), batch))
         compiled, seconds = compile_for(device, run, states, jax.random.PRNGKey(1))
     out = count_hlo(compiled.as_text())
-    return dict(program="env", batch=batch, steps=steps, substeps=substeps,
+    return dict(program="env", batch=batch, steps=steps, substeps=substeps, substep_unroll=substep_unroll,
                 rigid_body=rigid_body, contractions=contractions, compile_s=seconds,
                 kernels_per_physics_step=out["kernels"] / (steps * substeps), **out)
 
@@ -248,6 +250,8 @@ def main(argv=None):
     ap.add_argument("--batch", type=int, nargs="+", default=[4096])
     ap.add_argument("--steps", type=int, default=10, help="control steps per compiled call")
     ap.add_argument("--substeps", type=int, default=10)
+    ap.add_argument("--substep-unroll", type=int, default=1,
+                    help="env: the env's substep_unroll (physics steps per iteration of its loop)")
     ap.add_argument("--rigid-body", nargs="+", choices=["tree", "mjx", "none"], default=["tree", "mjx"],
                     help="the env's rigid_body pipelines to count (none: a checkout without "
                          "the option, MJX's pipeline)")
@@ -294,7 +298,7 @@ def main(argv=None):
     for batch in args.batch:
         for rigid in args.rigid_body:
             for form in args.contractions:
-                r = env_kernels(device, batch, args.steps, args.substeps, rigid, form)
+                r = env_kernels(device, batch, args.steps, args.substeps, rigid, form, args.substep_unroll)
                 rows.append(r)
                 print(json.dumps({k: v for k, v in r.items() if k != "by_opcode"}), flush=True)
     print(f"| {info['target']} | batch | rigid_body | contractions | kernels per physics step |")

@@ -107,6 +107,12 @@ class EnvConfig:
 
     control_dt: float = 0.01  # s per env step (the paper's, osim-rl's)
     substeps: int = 10  # physics steps per env step (timestep = control_dt / substeps)
+    # Ours, a speed option: how many of those physics steps one iteration of the env
+    # step's loop runs (fori_loop's unroll; the same physics to float32 rounding). XLA
+    # then fuses one step's end with the next's start: compiled for an H100, 76.6 kernels
+    # per physics step at 2 and 72.0 at 5 against 89.7 at 1 (4096 envs), for a compile
+    # 1.6x and 3.1x as long (BENCHMARKS.md). Not yet timed on a card.
+    substep_unroll: int = 1
     tendon: Literal["elastic", "rigid"] = "elastic"  # elastic = OpenSim's Thelen model
     # hunt_crossley: OpenSim's contact law on the six spheres (exact, explicit, no
     # constraint solver); mujoco: MuJoCo soft contacts calibrated to it (the MJCF pairs).
@@ -290,6 +296,8 @@ def validate(obj, where: str = "") -> None:
     if isinstance(obj, EnvConfig):
         _check(obj.control_dt > 0, p + "control_dt", f"must be > 0, got {obj.control_dt}")
         _check(obj.substeps >= 1, p + "substeps", f"must be >= 1, got {obj.substeps}")
+        _check(isinstance(obj.substep_unroll, int) and obj.substep_unroll >= 1, p + "substep_unroll",
+               f"must be an integer >= 1, got {obj.substep_unroll!r}")
         _check(obj.solver_iterations >= 1, p + "solver_iterations", "must be >= 1")
         _check(obj.ls_iterations >= 1, p + "ls_iterations", "must be >= 1")
         _check(obj.time_limit > 0, p + "time_limit", f"must be > 0 s, got {obj.time_limit}")

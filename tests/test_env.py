@@ -305,6 +305,35 @@ def test_rigid_body_option_reaches_the_step(env, monkeypatch):
         physics.resolve_rigid_body("brax")
 
 
+def test_substep_unroll_reaches_the_loop(env):
+    """``substep_unroll`` is the unroll of the env step's loop over its physics steps (the
+    same physics: ``test_unrolled_substeps_step_like_the_loop``)."""
+    import re
+
+    s, u = env.reset(jax.random.PRNGKey(0)), jnp.zeros(22)
+    for n in (1, 2):
+        jaxpr = str(jax.make_jaxpr(make_env(substep_unroll=n)._step)(s, u))
+        assert set(re.findall(r"unroll=\w+", jaxpr)) == {f"unroll={n}"}
+    with pytest.raises(ConfigError, match=r"substep_unroll: must be an integer >= 1, got 0"):
+        make_env(substep_unroll=0)
+
+
+def test_unrolled_substeps_step_like_the_loop(env):  # ~20 s on 2 CPU cores
+    """40 steps from a 5 cm drop under constant excitation, two physics steps per loop
+    iteration: the same physics to float32 rounding."""
+    key, u = jax.random.PRNGKey(3), jnp.full(22, 0.3, jnp.float32)
+
+    def run(e):
+        s = e.reset_with(key, Scenario.make(drop_height=0.05))
+        return jax.jit(lambda s: jax.lax.scan(lambda s, _: (e.step(s, u), None), s, None, 40)[0])(s)
+
+    a, b = run(env), run(make_env(substep_unroll=2))
+    np.testing.assert_allclose(np.asarray(b.data.qpos), np.asarray(a.data.qpos), atol=1e-5)
+    np.testing.assert_allclose(np.asarray(b.data.qvel), np.asarray(a.data.qvel), atol=1e-3)
+    np.testing.assert_allclose(np.asarray(b.muscle.activation), np.asarray(a.muscle.activation), atol=1e-5)
+    assert float(b.reward) == pytest.approx(float(a.reward), rel=1e-5)
+
+
 @pytest.mark.slow  # MJX's pipeline: ~2.5 min of compile on 2 CPU cores; run with -m slow
 def test_rigid_body_mjx_steps_like_the_tree(env):
     """40 steps from a 5 cm drop under constant excitation: the same physics with MJX's

@@ -260,7 +260,8 @@ class PostureEnv:
 
         grf0 = jnp.zeros((2, 3), jnp.float32)
         d, ms, grf = jax.lax.fori_loop(0, self.config.substeps, body,
-                                       (state.data, state.muscle, grf0))
+                                       (state.data, state.muscle, grf0),
+                                       unroll=self.config.substep_unroll)
         d_kin = kin.kinematics(m, d, self._tree)
         clean = self.observe(d_kin, d.qacc, ms.activation)
         obs = self.perceive(clean, sc.obs_sigma, k_obs)
