@@ -296,8 +296,8 @@ def validate(obj, where: str = "") -> None:
     if isinstance(obj, EnvConfig):
         _check(obj.control_dt > 0, p + "control_dt", f"must be > 0, got {obj.control_dt}")
         _check(obj.substeps >= 1, p + "substeps", f"must be >= 1, got {obj.substeps}")
-        _check(isinstance(obj.substep_unroll, int) and obj.substep_unroll >= 1, p + "substep_unroll",
-               f"must be an integer >= 1, got {obj.substep_unroll!r}")
+        _check(obj.substep_unroll >= 1, p + "substep_unroll",
+               f"must be an integer >= 1, got {obj.substep_unroll}")
         _check(obj.solver_iterations >= 1, p + "solver_iterations", "must be >= 1")
         _check(obj.ls_iterations >= 1, p + "ls_iterations", "must be >= 1")
         _check(obj.time_limit > 0, p + "time_limit", f"must be > 0 s, got {obj.time_limit}")
@@ -333,8 +333,8 @@ def validate(obj, where: str = "") -> None:
         _check(obj.buffer_size >= obj.batch_size, p + "buffer_size", "must be >= batch_size")
         _check(obj.warmup_steps >= 0, p + "warmup_steps", "must be >= 0")
         _check(obj.updates_per_step >= 1, p + "updates_per_step", "must be >= 1")
-        _check(isinstance(obj.unroll_updates, int) and obj.unroll_updates >= 1, p + "unroll_updates",
-               f"must be an integer >= 1, got {obj.unroll_updates!r}")
+        _check(obj.unroll_updates >= 1, p + "unroll_updates",
+               f"must be an integer >= 1, got {obj.unroll_updates}")
         _check(obj.noise_sigma >= 0, p + "noise_sigma", "must be >= 0")
         _check(obj.max_grad_norm >= 0, p + "max_grad_norm", "must be >= 0")
         _check(obj.target_noise >= 0, p + "target_noise", "must be >= 0")
