@@ -173,6 +173,16 @@ def test_deterministic_for_a_key(env, step1):
     np.testing.assert_array_equal(o1, o2)
 
 
+def test_a_step_leaves_qacc_where_mjx_leaves_it(env, step1):
+    """The substep loop does not carry qacc_smooth and qacc_warmstart (each a copy per
+    physics step on a GPU): the step sets them once, to the last physics step's qacc, as
+    physics_step and MJX's Euler step left them."""
+    d = step1(env.reset(jax.random.PRNGKey(2)), jax.random.uniform(jax.random.PRNGKey(3), (22,))).data
+    assert np.abs(np.asarray(d.qacc)).max() > 0
+    np.testing.assert_array_equal(np.asarray(d.qacc_smooth), np.asarray(d.qacc))
+    np.testing.assert_array_equal(np.asarray(d.qacc_warmstart), np.asarray(d.qacc))
+
+
 def test_physics_is_traced_at_float32_whatever_the_callers_precision(env):
     """On a GPU the default matmul precision lets XLA use TF32; the env pins its own, so
     training (which sets ``matmul_precision``), evaluation and benchmarks step the same

@@ -191,3 +191,26 @@ def test_both_cholesky_solves_agree_with_numpy():
         got = jax.jit(jax.vmap(solve))(jnp.asarray(a, jnp.float32), jnp.asarray(b, jnp.float32))
         np.testing.assert_allclose(np.asarray(got), want, rtol=1e-4, atol=1e-5,
                                    err_msg=solve.__name__)
+
+
+FREE_BODY = """<mujoco><worldbody><body><freejoint/><geom size="0.1" mass="1"/></body>
+<body pos="0 0 1"><joint type="ball"/><geom size="0.1" mass="1"/></body></worldbody></mujoco>"""
+
+
+def test_elementwise_euler_is_mjx_euler(models):
+    """physics.euler writes MJX's semi-implicit Euler elementwise for this model (hinge
+    and slide joints only, no actuator states, Euler damping off): the same bits. A model
+    it does not fit (free and ball joints: quaternions) takes mjx.euler itself."""
+    m, mx = models
+    d = mjx.put_data(m, random_data(m, seed=4))
+    d = d.replace(qacc=jnp.asarray(np.random.default_rng(5).uniform(-50, 50, m.nv), jnp.float32))
+    got, want = jax.jit(physics.euler)(mx, d), jax.jit(mjx.euler)(mx, d)
+    for f in ("qpos", "qvel", "time", "qacc_warmstart", "act"):
+        np.testing.assert_array_equal(np.asarray(getattr(got, f)), np.asarray(getattr(want, f)), err_msg=f)
+    m_free = mujoco.MjModel.from_xml_string(FREE_BODY)
+    mx_free = mjx.put_model(m_free)
+    d_free = jax.jit(mjx.forward)(mx_free, mjx.put_data(m_free, mujoco.MjData(m_free))).replace(
+        qvel=jnp.linspace(-1.0, 1.0, m_free.nv), qacc=jnp.linspace(2.0, -2.0, m_free.nv))
+    got, want = jax.jit(physics.euler)(mx_free, d_free), jax.jit(mjx.euler)(mx_free, d_free)
+    np.testing.assert_array_equal(np.asarray(got.qpos), np.asarray(want.qpos))
+    assert abs(float(jnp.linalg.norm(got.qpos[3:7])) - 1.0) < 1e-6  # a unit quaternion, not qpos + dt qvel

@@ -253,15 +253,21 @@ class PostureEnv:
 
         def body(_, carry):
             d, ms, _ = carry
-            d, ms, _, grf = physics.physics_step(m, self.info, self.params, self.config.tendon,
-                                                 d, ms, u, self.spheres, normal,
-                                                 self.rigid_body)
-            return d, ms, grf
+            d_next, ms, _, grf = physics.physics_step(m, self.info, self.params, self.config.tendon,
+                                                      d, ms, u, self.spheres, normal,
+                                                      self.rigid_body)
+            if self.spheres is not None:
+                # Under Hunt-Crossley both equal qacc and no physics step reads them: set
+                # once after the loop, not carried (each a copy per physics step on a GPU).
+                d_next = d_next.replace(qacc_smooth=d.qacc_smooth, qacc_warmstart=d.qacc_warmstart)
+            return d_next, ms, grf
 
         grf0 = jnp.zeros((2, 3), jnp.float32)
         d, ms, grf = jax.lax.fori_loop(0, self.config.substeps, body,
                                        (state.data, state.muscle, grf0),
                                        unroll=self.config.substep_unroll)
+        if self.spheres is not None:
+            d = d.replace(qacc_smooth=d.qacc, qacc_warmstart=d.qacc)
         d_kin = kin.kinematics(m, d, self._tree)
         clean = self.observe(d_kin, d.qacc, ms.activation)
         obs = self.perceive(clean, sc.obs_sigma, k_obs)

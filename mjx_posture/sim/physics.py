@@ -17,6 +17,7 @@ from typing import Literal
 
 import jax
 import jax.numpy as jnp
+import mujoco
 import numpy as np
 from flax import struct
 from mujoco import mjx
@@ -168,13 +169,33 @@ def physics_step(m: mjx.Model, info: ModelInfo, p: mus.MuscleParams,
         grf = contract("fi,ik->fk", np.eye(2, dtype=np.float32)[spheres.foot].T, c.force)
     # The MTU length the fibre step sees is where the new velocities take it.
     mtu_next = d.ten_length + dt * contract("tv,v->t", ten_J, d.qvel + dt * d.qacc)
-    d = mjx.euler(m, d)
+    d = euler(m, d)
     act = mus.activation_step(excitation, ms.activation, dt, p)
     if tendon == "elastic":
         fibre = mus.fibre_step(mtu_next, ms.fibre_length, act, dt, p)
     else:
         fibre = mus.fibre_from_mtu_rigid(mtu_next, p)
     return d, MuscleState(act, fibre), force, grf
+
+
+_HINGE_OR_SLIDE = (int(mujoco.mjtJoint.mjJNT_HINGE), int(mujoco.mjtJoint.mjJNT_SLIDE))
+
+
+def euler(m: mjx.Model, d: mjx.Data) -> mjx.Data:
+    """``mjx.euler`` (semi-implicit: velocities with ``d.qacc``, then positions with the
+    new velocities), written elementwise where the model allows it: only hinge and slide
+    joints (qpos and qvel match index for index), no actuator states, and Euler's
+    implicit joint damping disabled (this model's MJCF sets all three). MJX integrates
+    positions joint by joint, gathering each joint's entries; on a GPU that gather reads
+    the loop-carried qpos and qvel while the step writes them, so XLA copies both buffers
+    in every physics step (two of the substep loop's ~90 kernels). The same arithmetic
+    (``tests/test_physics.py``); any other model takes ``mjx.euler``."""
+    eulerdamp_off = bool(int(m.opt.disableflags) & int(mujoco.mjtDisableBit.mjDSBL_EULERDAMP))
+    if m.na or not eulerdamp_off or not np.isin(np.asarray(m.jnt_type), _HINGE_OR_SLIDE).all():
+        return mjx.euler(m, d)
+    dt = m.opt.timestep
+    qvel = d.qvel + d.qacc * dt
+    return d.replace(qvel=qvel, qpos=d.qpos + dt * qvel, time=d.time + dt, qacc_warmstart=d.qacc)
 
 
 def spd_solve(a: jax.Array, b: jax.Array) -> jax.Array:
