@@ -215,8 +215,12 @@ def kinematics(m: mjx.Model, d: mjx.Data, tree: Tree | None) -> mjx.Data:
         xquat.append(quat)
         xmat.append(mat)
         xrot.append(rotate)
+    # Elementwise, each body's matrix comes from its own quaternion before they are stacked:
+    # from the stacked (nbody, 4) array a GPU paid a kernel for each component sliced out
+    # (4 of a physics step's ~86 at 4096 envs; the same values). The frames below keep the
+    # stacked form: per item, their 101 matrices cost 18 s more trace for one kernel less.
+    xmat = jnp.stack(xmat) if as_dots else jnp.stack([quat_to_mat(q) for q in xquat])
     xpos, xquat = jnp.stack(xpos), jnp.stack(xquat)
-    xmat = jnp.stack(xmat) if as_dots else quat_to_mat(xquat)
 
     def frames(body, local_pos, local_quat):  # MJX's local_to_global, batched
         q = xquat[body]
