@@ -178,9 +178,6 @@ def physics_step(m: mjx.Model, info: ModelInfo, p: mus.MuscleParams,
     return d, MuscleState(act, fibre), force, grf
 
 
-_HINGE_OR_SLIDE = (int(mujoco.mjtJoint.mjJNT_HINGE), int(mujoco.mjtJoint.mjJNT_SLIDE))
-
-
 def euler(m: mjx.Model, d: mjx.Data) -> mjx.Data:
     """``mjx.euler`` (semi-implicit: velocities with ``d.qacc``, then positions with the
     new velocities), written elementwise where the model allows it: only hinge and slide
@@ -191,7 +188,7 @@ def euler(m: mjx.Model, d: mjx.Data) -> mjx.Data:
     in every physics step (two of the substep loop's ~90 kernels). The same arithmetic
     (``tests/test_physics.py``); any other model takes ``mjx.euler``."""
     eulerdamp_off = bool(int(m.opt.disableflags) & int(mujoco.mjtDisableBit.mjDSBL_EULERDAMP))
-    if m.na or not eulerdamp_off or not np.isin(np.asarray(m.jnt_type), _HINGE_OR_SLIDE).all():
+    if m.na or not eulerdamp_off or not np.isin(np.asarray(m.jnt_type), (kin._HINGE, kin._SLIDE)).all():
         return mjx.euler(m, d)
     dt = m.opt.timestep
     qvel = d.qvel + d.qacc * dt
