@@ -6,9 +6,10 @@
 # per update (b456c73) gave nothing (1,393 against 1,395): the time is in the iterations,
 # not the kernels. ddpg.unroll_updates runs that many updates per iteration, with XLA's
 # default flags: 4 gave +1.7 % on an H100 (1,430 against 1,406, sixth session). ROWS
-# picks and orders the rows (default "u1 u4 u8 nocb"): u<N> unrolls by N; u<N>s<M> also unrolls the env's physics steps by M (env.substep_unroll); nocb runs
-# unroll 1 with none of XLA's command buffers (plain launches: no CUDA graph to update
-# per iteration); graph captures the loops at unroll 1. Each row its own
+# picks and orders the rows (default "u1 u4 u8 nocb"): u<N> unrolls by N; u<N>s<M> also
+# unrolls the env's physics steps by M (env.substep_unroll); nocb runs unroll 1 with none
+# of XLA's command buffers (plain launches: no CUDA graph to update per iteration); graph
+# captures the loops at unroll 1. Each row its own
 # process; the chunk compiles in 70-90 s at unroll 1 on an H100; compiled for an H100 on
 # the 2-core CPU, unroll 4 and 8 compile 9 % and 26 % longer than 1 (BENCHMARKS.md).
 # Repo root, cp312 wheels in .whl/, OUT set.

@@ -109,9 +109,8 @@ class EnvConfig:
     substeps: int = 10  # physics steps per env step (timestep = control_dt / substeps)
     # Ours, a speed option: how many of those physics steps one iteration of the env
     # step's loop runs (fori_loop's unroll; the same physics to float32 rounding). XLA
-    # then fuses one step's end with the next's start: compiled for an H100, 76.6 kernels
-    # per physics step at 2 and 72.0 at 5 against 89.7 at 1 (4096 envs), for a compile
-    # 1.6x and 3.1x as long (BENCHMARKS.md). Not yet timed on a card.
+    # then fuses one step's end with the next's start: on an H100 at 4096 envs, 2 stepped
+    # 5.6-6.4 % faster and 5 3.4 %, for a compile 1.5x and 2.8x as long (BENCHMARKS.md).
     substep_unroll: int = 1
     tendon: Literal["elastic", "rigid"] = "elastic"  # elastic = OpenSim's Thelen model
     # hunt_crossley: OpenSim's contact law on the six spheres (exact, explicit, no
